@@ -13,6 +13,7 @@ seeded generator, never from the test cases. One thread per run; results go to `
 from __future__ import annotations
 
 import argparse
+import copy
 import glob
 import json
 import os
@@ -31,8 +32,8 @@ from sb3_irrl.evaluation import evaluate_navigation
 from sb3_irrl.wrappers import ResidualActionWrapper
 
 
-def make_env(human_policy: str, residual_scale: float | None) -> ResidualActionWrapper:
-    env = CrowdNavEnv(human_policy=human_policy, robot_visible=True)  # type: ignore[arg-type]
+def make_env(human_policy: str, residual_scale: float | None, n_humans: int = 5) -> ResidualActionWrapper:
+    env = CrowdNavEnv(human_policy=human_policy, robot_visible=True, n_humans=n_humans)  # type: ignore[arg-type]
     return ResidualActionWrapper(env, SocialForcePolicy(), residual_scale=residual_scale)
 
 
@@ -56,8 +57,13 @@ class EpisodeEvaluation(BaseCallback):
         eval_cases: int,
         log: list[dict[str, Any]],
         decay_by_episodes: bool = False,
+        val_cases: int = 0,
     ):
         super().__init__()
+        self.val_cases = val_cases
+        self.best_val: tuple[float, float] = (-np.inf, -np.inf)
+        self.best_state: dict[str, Any] | None = None
+        self.best_episodes = 0
         self.decay_by_episodes = decay_by_episodes
         self.eval_env = eval_env
         self.n_episodes = n_episodes
@@ -78,6 +84,14 @@ class EpisodeEvaluation(BaseCallback):
             "train_success": float(np.mean(recent)) if recent else float("nan"),
             **metrics,
         }
+        if self.val_cases:
+            # model selection on CrowdNav's validation cases (disjoint from the test cases)
+            val = evaluate_navigation(self.model, self.eval_env, n_episodes=self.val_cases, phase="val").as_dict()
+            entry["val_success_rate"], entry["val_return"] = val["success_rate"], val["return"]
+            if (val["success_rate"], val["return"]) > self.best_val:
+                self.best_val = (val["success_rate"], val["return"])
+                self.best_state = copy.deepcopy(self.model.policy.state_dict())
+                self.best_episodes = self.episodes
         self.log.append(entry)
         print(
             f"ep {self.episodes:6d} steps {self.num_timesteps:8d} success {metrics['success_rate']:.3f} "
@@ -104,8 +118,8 @@ class EpisodeEvaluation(BaseCallback):
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     th.set_num_threads(1)
-    env = Monitor(make_env(args.human_policy, args.residual_scale))
-    eval_env = make_env(args.human_policy, args.residual_scale)
+    env = Monitor(make_env(args.human_policy, args.residual_scale, args.n_humans))
+    eval_env = make_env(args.human_policy, args.residual_scale, args.n_humans)
     hyperparams: dict[str, Any] = json.loads(args.hyperparams) if args.hyperparams else {}
     kwargs = dict(hyperparams)
     if args.linear_decay:
@@ -115,15 +129,27 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 kwargs[key] = linear_schedule(float(kwargs[key]))
     model = IRRL("GNNPolicy", env, seed=args.seed, verbose=0, **kwargs)
     log: list[dict[str, Any]] = []
-    callback = EpisodeEvaluation(eval_env, args.episodes, args.eval_every, args.eval_cases, log, args.linear_decay)
+    callback = EpisodeEvaluation(
+        eval_env, args.episodes, args.eval_every, args.eval_cases, log, args.linear_decay, args.val_cases
+    )
     start = time.perf_counter()
     model.learn(total_timesteps=10**9, callback=callback)
     train_s = time.perf_counter() - start
     final = evaluate_navigation(model, eval_env, n_episodes=500).as_dict()
-    base = evaluate_navigation(SocialForcePolicy(), CrowdNavEnv(human_policy=args.human_policy), n_episodes=500).as_dict()
+    os.makedirs(args.out, exist_ok=True)
+    stem = os.path.join(args.out, f"{args.human_policy}_seed{args.seed}")
+    model.save(stem + "_model.zip")
+    best: dict[str, Any] | None = None
+    if callback.best_state is not None:
+        model.policy.load_state_dict(callback.best_state)
+        best = {"episodes": callback.best_episodes, **evaluate_navigation(model, eval_env, n_episodes=500).as_dict()}
+        model.save(stem + "_best_model.zip")
+    base_env = CrowdNavEnv(human_policy=args.human_policy, n_humans=args.n_humans)  # type: ignore[arg-type]
+    base = evaluate_navigation(SocialForcePolicy(), base_env, n_episodes=500).as_dict()
     result = {
         "method": "irrl",
         "human_policy": args.human_policy,
+        "n_humans": args.n_humans,
         "seed": args.seed,
         "episodes": callback.episodes,
         "steps": model.num_timesteps,
@@ -133,13 +159,16 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "linear_decay": args.linear_decay,
         "curve": log,
         "final": final,
+        "best_val": best,
+        "val_cases": args.val_cases,
         "base": base,
     }
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, f"{args.human_policy}_seed{args.seed}.json")
     with open(path, "w") as file:
         json.dump(result, file, indent=1)
-    model.save(os.path.join(args.out, f"{args.human_policy}_seed{args.seed}_model.zip"))
+    if best is not None:
+        print("best on validation", json.dumps(best))
     print("final", json.dumps(final), "\nbase ", json.dumps(base), f"\nwrote {path}")
     return result
 
@@ -196,12 +225,16 @@ def summarize(folder: str) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--human-policy", choices=["sfm", "orca"], default="sfm")
+    parser.add_argument("--n-humans", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--episodes", type=int, default=3000)
     parser.add_argument("--eval-every", type=int, default=250)
     parser.add_argument("--eval-cases", type=int, default=100)
     parser.add_argument("--residual-scale", type=float, default=None)
     parser.add_argument("--hyperparams", default="", help="JSON dict of IRRL constructor arguments")
+    parser.add_argument(
+        "--val-cases", type=int, default=0, help="also evaluate on this many validation cases and keep the best model"
+    )
     parser.add_argument("--linear-decay", action="store_true", help="decay both learning rates linearly to 0")
     parser.add_argument("--out", default="results/irrl")
     parser.add_argument("--summarize", metavar="FOLDER", help="summarise the runs in FOLDER instead of training")

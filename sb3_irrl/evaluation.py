@@ -225,6 +225,7 @@ def evaluate_navigation(
     cases: Sequence[int] | None = None,
     first_case: int = 0,
     use_test_cases: bool = True,
+    phase: str = "test",
     seed: int | None = None,
     deterministic: bool = True,
     gamma: float = 0.99,
@@ -246,6 +247,8 @@ def evaluate_navigation(
     :param first_case: first test case index
     :param use_test_cases: reset with ``options={"case": k}``; if False, reset with ``seed`` (first
         episode only, then the env's own stream), for envs without test cases
+    :param phase: CrowdNav case set of ``options={"case": k, "phase": phase}``: ``"test"`` (the paper's 500
+        test cases) or ``"val"`` (validation cases, disjoint from the test cases: for model selection)
     :param seed: seed of the first reset when ``use_test_cases`` is False
     :param deterministic: deterministic actions for models (ignored for controllers)
     :param gamma: per-step discount of the "return" metric (paper: 0.99)
@@ -277,7 +280,7 @@ def evaluate_navigation(
     records = []
     for index, case in enumerate(case_list):
         if case is not None:
-            obs, _ = env.reset(options={"case": case})
+            obs, _ = env.reset(options={"case": case} if phase == "test" else {"case": case, "phase": phase})
         else:
             obs, _ = env.reset(seed=seed if index == 0 else None)
         if not has_predict:

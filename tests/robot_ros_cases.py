@@ -89,6 +89,14 @@ class Probe:
         )
         self.control = self.node.create_publisher(String, config.sim_robot.control_topic, 10)
         self._String = String
+        # receipt times of the robot's pose: the stale-input fault starts at the last pose that arrived
+        self.pose_times: list[float] = []
+        from geometry_msgs import msg as geometry_msgs
+
+        pose_type = getattr(geometry_msgs, config.topics.pose.type)
+        self.node.create_subscription(
+            pose_type, config.topics.pose.name, lambda _m: self.pose_times.append(time.time()), ros_io.qos(config.topics.pose)
+        )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = False
@@ -339,7 +347,12 @@ def test_faults_stop_the_robot_within_half_a_second(sim_robot: SimRobot, fault: 
             t_fault = float(line.split()[1])
         else:
             assert probe is not None
-            t_fault = probe.send_control({"mute": ["pose"]})
+            t_mute = probe.send_control({"mute": ["pose"]})
+            time.sleep(1.0)
+            # the inputs go stale when the last pose arrives (the command may take a moment to reach the robot)
+            t_fault = max([t for t in probe.pose_times if t < t_mute + 1.0], default=t_mute)
+            assert t_fault >= t_mute - 0.1, "no pose received before the fault"
+            record("stale_pose_mute_delay", t_fault - t_mute)
         latency = zero_latency(sim_robot, t_fault)
         record(f"zero_after_{fault}", latency)
         assert latency < STOP_BUDGET, f"zero velocity reached the robot {latency:.3f} s after the fault ({fault})"

@@ -403,6 +403,23 @@ def test_determinism_under_a_seed() -> None:
     assert not th.equal(states[0]["policy.actor.mu.weight"], states[2]["policy.actor.mu.weight"])
 
 
+def test_critic_burn_in_freezes_actor_and_temperature_only() -> None:
+    model = IRRL("MlpPolicy", toy(terminate_prob=0.1), seed=3, critic_burn_in=40, policy_kwargs={"net_arch": [16, 16]})
+    actor0 = {k: v.clone() for k, v in model.actor.state_dict().items()}
+    critic0 = {k: v.clone() for k, v in model.critic.state_dict().items()}
+    log_alpha0 = model.log_ent_coef.detach().clone()  # type: ignore[union-attr]
+    model.learn(40)
+    assert model._n_updates == 40
+    assert all(th.equal(v, model.actor.state_dict()[k]) for k, v in actor0.items())
+    assert th.equal(log_alpha0, model.log_ent_coef.detach())  # type: ignore[union-attr]
+    assert max(float((v - model.critic.state_dict()[k]).abs().max()) for k, v in critic0.items()) > 1e-4
+    model.learn(5, reset_num_timesteps=False)  # burn-in over: the actor and alpha move
+    assert not th.equal(actor0["mu.weight"], model.actor.state_dict()["mu.weight"])
+    assert not th.equal(log_alpha0, model.log_ent_coef.detach())  # type: ignore[union-attr]
+    with pytest.raises(ValueError, match="critic_burn_in"):
+        IRRL("MlpPolicy", toy(), critic_burn_in=-1)
+
+
 # ------------------------------------------------------------------------------------------------ API
 def test_rejects_several_envs() -> None:
     with pytest.raises(ValueError, match=r"multiple envs|single"):

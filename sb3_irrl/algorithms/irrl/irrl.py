@@ -100,6 +100,9 @@ class IRRL(OffPolicyAlgorithm):
     :param ent_coef: entropy temperature ``alpha``: ``"auto"`` (learned, initial value 1), ``"auto_<x>"``
         (learned, initial value ``x``) or a float (fixed)
     :param target_entropy: target entropy when learning ``alpha``; ``"auto"`` is ``-dim(A)``
+    :param critic_burn_in: number of first updates that train only the critic (actor and temperature frozen,
+        so the residual stays at its zero start while ``Q`` learns the base's values): the burn-in of residual
+        policy learning (Silver et al. 2018), not in the IRRL paper; 0 disables it
     :param td_min_variance: lower bound of ``sigma_delta^2`` (numerical guard of
         :class:`~sb3_irrl.common.td_scaling.ScaleTDError`)
     :param flush_denormal: call ``torch.set_flush_denormal(True)`` when ``learn()`` starts (process-wide; avoids
@@ -132,6 +135,7 @@ class IRRL(OffPolicyAlgorithm):
         gamma: float = 0.99,
         ent_coef: str | float = "auto_0.1",
         target_entropy: str | float = "auto",
+        critic_burn_in: int = 0,
         td_min_variance: float = 1e-8,
         flush_denormal: bool = True,
         stats_window_size: int = 100,
@@ -175,6 +179,9 @@ class IRRL(OffPolicyAlgorithm):
         self.ent_coef_learning_rate = ent_coef_learning_rate
         self.ent_coef = ent_coef
         self.target_entropy = target_entropy
+        if critic_burn_in < 0:
+            raise ValueError(f"critic_burn_in must be >= 0, got {critic_burn_in}")
+        self.critic_burn_in = int(critic_burn_in)
         self.td_min_variance = td_min_variance
         self.flush_denormal = flush_denormal
         self.log_ent_coef: th.Tensor | None = None
@@ -419,10 +426,12 @@ class IRRL(OffPolicyAlgorithm):
                 th.zeros_like(p) if g is None else g for p, g in zip(self._actor_params, actor_grads, strict=True)
             )
 
-        actor_step.step(actor_grads)  # type: ignore[arg-type]
+        burn_in = self._n_updates < self.critic_burn_in
+        if not burn_in:
+            actor_step.step(actor_grads)  # type: ignore[arg-type]
         critic_step.step(critic_grads)  # type: ignore[arg-type]
         ent_coef_loss = 0.0
-        if alpha_step is not None and self.log_ent_coef is not None:
+        if alpha_step is not None and self.log_ent_coef is not None and not burn_in:
             alpha_step.optimizer.param_groups[0]["lr"] = self.ent_coef_lr_schedule(progress)
             # alpha * (-log pi - H_target), bracket detached: d/d(log alpha) = alpha * (-log pi - H_target)
             entropy_gap = -(log_prob_float + self.target_entropy)  # type: ignore[operator]
