@@ -124,6 +124,20 @@ def test_controller_and_case_selection():
     assert shifted.episodes[0] == metrics.episodes[1]
 
 
+def test_validation_cases_are_disjoint_from_test_cases():
+    env = CrowdNavEnv(human_policy="sfm")
+    val = evaluate_navigation(SocialForcePolicy(), env, n_episodes=20, phase="val")
+    again = evaluate_navigation(SocialForcePolicy(), env, n_episodes=20, phase="val")
+    assert [(r.steps, r.outcome) for r in val.episodes] == [(r.steps, r.outcome) for r in again.episodes]
+    # CrowdNav seeds val case k with k and test case k with 1000 + k: other crowds
+    for case in range(20):
+        test_obs, _ = env.reset(options={"case": case})
+        val_obs, _ = env.reset(options={"case": case, "phase": "val"})
+        assert not np.allclose(test_obs["humans"], val_obs["humans"])
+    with pytest.raises(ValueError, match="phase"):
+        env.reset(options={"case": 0, "phase": "validation"})
+
+
 def test_model_with_predict_is_deterministic():
     from stable_baselines3 import SAC
 
