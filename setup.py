@@ -22,6 +22,8 @@ extras = {
         # the zoo entry point's end-to-end test (tests/test_zoo.py); [plots]: rl_zoo3.cli imports seaborn
         "rl-zoo3[plots]==2.9.2",
         "requests",
+        # sb3-irrl benchmark --backend ray, run for real on a local Ray instance (tests/test_experiments.py)
+        "ray>=2.9",
     ],
     # rl-zoo3 entry point sb3-irrl-zoo (rl_zoo3.cli needs requests, and seaborn via [plots] for all_plots/plot_train)
     "zoo": ["rl-zoo3[plots]==2.9.2", "requests"],

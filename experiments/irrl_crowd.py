@@ -37,13 +37,21 @@ def make_env(human_policy: str, residual_scale: float | None, n_humans: int = 5)
     return ResidualActionWrapper(env, SocialForcePolicy(), residual_scale=residual_scale)
 
 
-def linear_schedule(initial: float) -> Any:
-    """``initial * progress_remaining``: from ``initial`` at the start to 0 at the end of the budget."""
+class EpisodeDecay:
+    """A learning rate decayed linearly to 0 over the *episode* budget: ``initial * (1 - episodes / budget)``.
 
-    def schedule(progress_remaining: float) -> float:
-        return initial * progress_remaining
+    SB3's own schedules see the fraction of the step budget left, which the off-policy loop recomputes from
+    ``total_timesteps`` before every update (so setting ``_current_progress_remaining`` from a callback has no
+    effect); this schedule ignores SB3's progress and reads the fraction of episodes left, set by
+    :class:`EpisodeEvaluation`.
+    """
 
-    return schedule
+    def __init__(self, initial: float, progress: dict[str, float]):
+        self.initial = initial
+        self.progress = progress
+
+    def __call__(self, _sb3_progress_remaining: float) -> float:
+        return self.initial * self.progress["remaining"]
 
 
 class EpisodeEvaluation(BaseCallback):
@@ -56,7 +64,7 @@ class EpisodeEvaluation(BaseCallback):
         eval_every: int,
         eval_cases: int,
         log: list[dict[str, Any]],
-        decay_by_episodes: bool = False,
+        episode_progress: dict[str, float] | None = None,
         val_cases: int = 0,
     ):
         super().__init__()
@@ -64,7 +72,7 @@ class EpisodeEvaluation(BaseCallback):
         self.best_val: tuple[float, float] = (-np.inf, -np.inf)
         self.best_state: dict[str, Any] | None = None
         self.best_episodes = 0
-        self.decay_by_episodes = decay_by_episodes
+        self.episode_progress = episode_progress
         self.eval_env = eval_env
         self.n_episodes = n_episodes
         self.eval_every = eval_every
@@ -82,6 +90,8 @@ class EpisodeEvaluation(BaseCallback):
             "steps": self.num_timesteps,
             "wall_s": time.perf_counter() - self.start,
             "train_success": float(np.mean(recent)) if recent else float("nan"),
+            "critic_lr": float(self.model.critic.optimizer.param_groups[0]["lr"]),
+            "actor_lr": float(self.model.actor.optimizer.param_groups[0]["lr"]),
             **metrics,
         }
         if self.val_cases:
@@ -104,9 +114,8 @@ class EpisodeEvaluation(BaseCallback):
         self.evaluate()
 
     def _on_step(self) -> bool:
-        if self.decay_by_episodes:
-            # learning-rate schedules see the fraction of the episode budget left, not of a step budget
-            self.model._current_progress_remaining = max(1.0 - self.episodes / self.n_episodes, 0.0)
+        if self.episode_progress is not None:
+            self.episode_progress["remaining"] = max(1.0 - self.episodes / self.n_episodes, 0.0)
         for done, info in zip(self.locals["dones"], self.locals["infos"]):
             if done:
                 self.episodes += 1
@@ -122,15 +131,16 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     eval_env = make_env(args.human_policy, args.residual_scale, args.n_humans)
     hyperparams: dict[str, Any] = json.loads(args.hyperparams) if args.hyperparams else {}
     kwargs = dict(hyperparams)
+    progress = {"remaining": 1.0}
     if args.linear_decay:
-        # both learning rates decay linearly to zero over the episode budget (SB3 schedules)
+        # both learning rates decay linearly to zero over the episode budget
         for key in ("learning_rate", "actor_learning_rate"):
             if key in kwargs:
-                kwargs[key] = linear_schedule(float(kwargs[key]))
+                kwargs[key] = EpisodeDecay(float(kwargs[key]), progress)
     model = IRRL("GNNPolicy", env, seed=args.seed, verbose=0, **kwargs)
     log: list[dict[str, Any]] = []
     callback = EpisodeEvaluation(
-        eval_env, args.episodes, args.eval_every, args.eval_cases, log, args.linear_decay, args.val_cases
+        eval_env, args.episodes, args.eval_every, args.eval_cases, log, progress if args.linear_decay else None, args.val_cases
     )
     start = time.perf_counter()
     model.learn(total_timesteps=10**9, callback=callback)

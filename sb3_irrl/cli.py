@@ -5,11 +5,16 @@ Sub-commands are registered in :data:`SUBCOMMANDS` (name -> function adding its 
 
 * ``baselines``: evaluate the hand-made controllers (SFM, ORCA, linear) on the CrowdNav test cases with SFM
   and ORCA pedestrians and print the paper's Table I rows (Markdown or CSV).
+* ``online``: the robot bridge (learning on a robot, see ``docs/robot.md``).
+* ``train``, ``evaluate``, ``benchmark``, ``plot``: the experiments of the paper (Table I and the figures), see
+  :mod:`sb3_irrl.experiments` and ``docs/experiments.md``.
 
 Example::
 
     sb3-irrl baselines --episodes 500
     sb3-irrl baselines --controllers sfm --crowds orca --columns success collision timeout time return --format csv
+    sb3-irrl train --method irrl --pedestrians sfm --seed 0 --episodes 200 --eval-every 50
+    sb3-irrl benchmark --quick
 """
 
 from __future__ import annotations
@@ -109,8 +114,25 @@ def _add_online_parser(subparsers: Any) -> None:
     add_parser(subparsers)
 
 
-#: Sub-command name -> function that adds its parser (later: train, evaluate, benchmark, plot).
-SUBCOMMANDS: dict[str, Callable[[Any], None]] = {"baselines": _add_baselines_parser, "online": _add_online_parser}
+def _add_experiment_parser(name: str) -> Callable[[Any], None]:
+    def add(subparsers: Any) -> None:
+        # Only the standard library and numpy at parser time: torch, SB3 and matplotlib load when a command runs.
+        from sb3_irrl.experiments import commands
+
+        getattr(commands, f"add_{name}_parser")(subparsers)
+
+    return add
+
+
+#: Sub-command name -> function that adds its parser.
+SUBCOMMANDS: dict[str, Callable[[Any], None]] = {
+    "baselines": _add_baselines_parser,
+    "online": _add_online_parser,
+    "train": _add_experiment_parser("train"),
+    "evaluate": _add_experiment_parser("evaluate"),
+    "benchmark": _add_experiment_parser("benchmark"),
+    "plot": _add_experiment_parser("plot"),
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -133,9 +155,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, "episodes", 1) <= 0:
+    episodes = getattr(args, "episodes", None)
+    if episodes is not None and episodes <= 0:
         parser.error("--episodes must be positive")
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except ValueError as error:  # bad input found once the command runs: a message, not a traceback
+        if getattr(args, "command", None) in ("train", "evaluate", "benchmark", "plot"):
+            parser.exit(2, f"sb3-irrl {args.command}: error: {error}\n")
+        raise
 
 
 if __name__ == "__main__":

@@ -1,0 +1,400 @@
+"""The ``sb3-irrl train / evaluate / benchmark / plot`` sub-commands (parsers and handlers).
+
+Only the standard library is imported here: torch, SB3 and matplotlib are imported when a command runs, so that
+``sb3-irrl --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from typing import Any
+
+from sb3_irrl.experiments.methods import METHODS, PEDESTRIANS
+
+__all__ = [
+    "BENCHMARK_DEFAULTS",
+    "QUICK_PRESET",
+    "add_benchmark_parser",
+    "add_evaluate_parser",
+    "add_plot_parser",
+    "add_train_parser",
+]
+
+#: Budgets of ``sb3-irrl benchmark`` (and ``train``) when not given.
+BENCHMARK_DEFAULTS: dict[str, Any] = {
+    "seeds": [0, 1, 2],
+    "episodes": 1000,
+    "eval_every": 100,
+    "eval_episodes": 100,
+    "final_episodes": 500,
+    "out": os.path.join("results", "benchmark"),
+}
+#: ``--quick``: tiny budgets that still produce every table and figure (a few minutes on 2 cores).
+QUICK_PRESET: dict[str, Any] = {
+    "seeds": [0, 1],
+    "episodes": 6,
+    "eval_every": 2,
+    "eval_episodes": 5,
+    "final_episodes": 10,
+    "out": os.path.join("results", "benchmark_quick"),
+}
+
+
+def _json_dict(text: str) -> dict[str, Any]:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({error}): {text!r}") from error
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object such as '{{\"learning_rate\": 0.001}}', got {text!r}")
+    return value
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from error
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _add_budget_arguments(parser: argparse.ArgumentParser, defaults_text: str) -> None:
+    group = parser.add_argument_group("budget", defaults_text)
+    group.add_argument("--episodes", type=_positive, default=None, help="training episodes per run")
+    group.add_argument("--eval-every", type=_positive, default=None, help="evaluate every K training episodes")
+    group.add_argument("--eval-episodes", type=_positive, default=None, help="test cases per curve point")
+    group.add_argument("--final-episodes", type=_positive, default=None, help="test cases of the final evaluation")
+    group.add_argument(
+        "--select-best", action="store_true", help="also evaluate on validation cases and keep the best model (reported too)"
+    )
+    group.add_argument(
+        "--val-episodes", type=_positive, default=None, help="validation cases per point (default: --eval-episodes)"
+    )
+    group.add_argument("--checkpoint-every", type=_positive, default=1, help="checkpoint every N evaluations (default 1)")
+    hyper = parser.add_argument_group("hyperparameters (default: the packaged rl-zoo3 files, zoo_configs/<algo>.yml)")
+    hyper.add_argument("--config", default=None, help="a zoo YAML file to read instead of the packaged one")
+    hyper.add_argument("--hyperparams", type=_json_dict, default={}, help="JSON constructor arguments replacing the config's")
+    hyper.add_argument(
+        "--wrapper-kwargs", type=_json_dict, default={}, help="JSON residual-wrapper arguments, e.g. residual_scale"
+    )
+    parser.add_argument("--tensorboard", action="store_true", help="TensorBoard logs in <run dir>/tb")
+
+
+def _budget(args: argparse.Namespace, preset: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "episodes": args.episodes or preset["episodes"],
+        "eval_every": args.eval_every or preset["eval_every"],
+        "eval_episodes": args.eval_episodes or preset["eval_episodes"],
+        "final_episodes": args.final_episodes or preset["final_episodes"],
+        "select_best": args.select_best,
+        "val_episodes": args.val_episodes,
+        "checkpoint_every": args.checkpoint_every,
+        "config": args.config,
+        "hyperparams": dict(args.hyperparams),
+        "wrapper_kwargs": dict(args.wrapper_kwargs),
+        "tensorboard": args.tensorboard,
+    }
+
+
+def _defaults_text(preset: dict[str, Any]) -> str:
+    return (
+        f"defaults: {preset['episodes']} episodes, evaluation every {preset['eval_every']} on {preset['eval_episodes']} "
+        f"test cases, final evaluation on {preset['final_episodes']}"
+    )
+
+
+def _final_table(record: dict[str, Any], base: dict[str, Any] | None = None) -> str:
+    from sb3_irrl.evaluation import format_table
+    from sb3_irrl.experiments.report import metrics_from_dict
+
+    scenario = PEDESTRIANS[record["pedestrians"]]
+    rows = {} if base is None else {base["label"]: {scenario: metrics_from_dict(base["final"])}}
+    rows[record["label"]] = {scenario: metrics_from_dict(record["final"])}
+    if record.get("best"):
+        rows[f"{record['label']}, best on validation (episode {record['best']['episodes']})"] = {
+            scenario: metrics_from_dict(record["best"]["final"])
+        }
+    return format_table(rows, columns=("success", "collision", "timeout", "time", "return"))
+
+
+# ------------------------------------------------------------------------------------------------------------ train
+def run_train(args: argparse.Namespace) -> int:
+    """One run (the ``train`` sub-command)."""
+    from sb3_irrl.experiments.runner import RunInterrupted, RunSpec, run_experiment
+
+    progress_bar = sys.stderr.isatty() if args.progress_bar is None else args.progress_bar
+    spec = RunSpec(
+        method=args.method,
+        pedestrians=args.pedestrians,
+        seed=args.seed,
+        out=args.out or BENCHMARK_DEFAULTS["out"],
+        progress_bar=progress_bar,
+        verbose=0 if args.quiet else 1,
+        **_budget(args, BENCHMARK_DEFAULTS),
+    )
+    try:
+        record = run_experiment(spec, force=args.force)
+    except RunInterrupted as error:  # IRRL deferred the Ctrl-C to the end of a step and a checkpoint was written
+        print(f"interrupted ({error}); run the same command again to resume from the checkpoint", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print("interrupted; run the same command again to resume from the last checkpoint", file=sys.stderr)
+        return 130
+    from dataclasses import replace
+
+    base = None
+    if spec.method != "sfm":
+        # the before/after view: the SFM base on the same final test cases (skipped when already evaluated)
+        base = run_experiment(replace(spec, method="sfm", progress_bar=False), force=False)
+    print(_final_table(record, base), end="")
+    print(f"wrote {os.path.join(spec.run_dir, 'run.json')}")
+    if args.plots:
+        from sb3_irrl.experiments.plots import make_figures
+        from sb3_irrl.experiments.report import load_runs, runs_of
+
+        mine = [spec] if base is None else [spec, replace(spec, method="sfm")]
+        figures = make_figures(runs_of(load_runs(spec.out), mine), os.path.join(spec.run_dir, "figures"))
+        for path in figures:
+            print(f"wrote {path}")
+    return 0
+
+
+def add_train_parser(subparsers: Any) -> None:
+    """Add ``sb3-irrl train``."""
+    parser = subparsers.add_parser(
+        "train",
+        help="train one method on one pedestrian model with one seed (curves, final 500-case evaluation, checkpoints)",
+        description=(
+            "Train one method for a number of training episodes, evaluate the deterministic policy on the first test "
+            "cases every K episodes, then on the final test cases. Writes <out>/runs/<pedestrians>/<method>/seed<k>/ "
+            "(run.json, model.zip); a killed run resumes from its last checkpoint when started again."
+        ),
+    )
+    parser.add_argument("--method", choices=list(METHODS), default="irrl")
+    parser.add_argument("--pedestrians", choices=list(PEDESTRIANS), default="sfm")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default=None, help=f"output root (default {BENCHMARK_DEFAULTS['out']})")
+    _add_budget_arguments(parser, _defaults_text(BENCHMARK_DEFAULTS))
+    parser.add_argument(
+        "--progress-bar",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="tqdm bar (default: when stderr is a terminal)",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no line per evaluation")
+    parser.add_argument(
+        "--plots",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="learning curves and IRRL-vs-base trajectories in <run>/figures (default on)",
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="delete this run's earlier files (finished or not) and start afresh"
+    )
+    parser.set_defaults(func=run_train)
+
+
+# --------------------------------------------------------------------------------------------------------- evaluate
+def run_evaluate(args: argparse.Namespace) -> int:
+    """The paper's metrics of a model or of the base controller (the ``evaluate`` sub-command)."""
+    from sb3_irrl.evaluation import PAPER_COLUMNS, format_table
+    from sb3_irrl.experiments.methods import build_envs, check_method, load_model
+    from sb3_irrl.experiments.runner import read_json, write_json
+
+    record: dict[str, Any] | None = None
+    if args.model is not None:
+        if not os.path.isfile(args.model):
+            raise ValueError(f"model file {args.model!r} does not exist")
+        run_json = os.path.join(os.path.dirname(os.path.abspath(args.model)), "run.json")
+        if os.path.isfile(run_json):
+            record = read_json(run_json)
+    method_name = args.method or (record["method"] if record else None)
+    if method_name is None:
+        raise ValueError("--method is needed: there is no run.json next to the model to tell which method trained it")
+    method = check_method(method_name)
+    if method.algo is None:
+        if args.model is not None:
+            raise ValueError(f"method {method.name!r} is the base controller: it takes no model file")
+        from sb3_irrl.controllers import SocialForcePolicy
+
+        policy: Any = SocialForcePolicy()
+    else:
+        if args.model is None:
+            raise ValueError(f"method {method.name!r} needs a MODEL.zip")
+        policy = load_model(method, args.model)
+    budget = record["config"]["budget"] if record else {}
+    crowds = args.pedestrians or ([record["pedestrians"]] if record else ["sfm"])
+    rows: dict[str, dict[str, Any]] = {method.label: {}}
+    dump = []
+    for crowd in crowds:
+        env = build_envs(
+            method,
+            crowd,
+            config=args.config or budget.get("config"),
+            wrapper_overrides=(args.wrapper_kwargs or budget.get("wrapper_kwargs") or {}) if method.residual else None,
+        )
+        from sb3_irrl.evaluation import evaluate_navigation
+
+        metrics = evaluate_navigation(policy, env, n_episodes=args.episodes, first_case=args.first_case, phase=args.phase)
+        rows[method.label][PEDESTRIANS[crowd]] = metrics
+        dump.append(
+            {"method": method.name, "model": args.model, "pedestrians": crowd, "phase": args.phase, **metrics.as_dict()}
+        )
+    print(format_table(rows, fmt=args.format, columns=args.columns or PAPER_COLUMNS), end="")
+    if args.json:
+        write_json(args.json, dump)
+    return 0
+
+
+def add_evaluate_parser(subparsers: Any) -> None:
+    """Add ``sb3-irrl evaluate``."""
+    from sb3_irrl.evaluation import _COLUMNS
+
+    parser = subparsers.add_parser(
+        "evaluate",
+        help="the paper's metrics of a trained model (or of the SFM base) on the CrowdNav test cases",
+        description=(
+            "Evaluate MODEL.zip (the method and its settings are read from the run.json next to it, or give --method) "
+            "or the base controller (--method sfm, no model) on the CrowdNav test cases."
+        ),
+    )
+    parser.add_argument("model", nargs="?", default=None, help="a model.zip written by train/benchmark")
+    parser.add_argument("--method", choices=list(METHODS), default=None, help="the method (default: from run.json)")
+    parser.add_argument("--pedestrians", nargs="+", choices=list(PEDESTRIANS), default=None, help="default: the run's")
+    parser.add_argument("--episodes", type=_positive, default=500, help="number of cases (default 500)")
+    parser.add_argument("--first-case", type=int, default=0)
+    parser.add_argument("--phase", choices=["test", "val"], default="test", help="CrowdNav case set (default test)")
+    parser.add_argument("--config", default=None, help="zoo YAML file (default: the run's)")
+    parser.add_argument("--wrapper-kwargs", type=_json_dict, default=None, help="JSON residual-wrapper arguments")
+    parser.add_argument("--format", choices=["markdown", "csv"], default="markdown")
+    parser.add_argument("--columns", nargs="+", choices=list(_COLUMNS), default=None)
+    parser.add_argument("--json", default=None, help="also write the metrics to this JSON file")
+    parser.set_defaults(func=run_evaluate)
+
+
+# -------------------------------------------------------------------------------------------------------- benchmark
+def _report(out: str, records: list[dict[str, Any]], plots: bool, trajectories: bool) -> list[str]:
+    from sb3_irrl.experiments.report import write_tables
+
+    paths = list(write_tables(records, out).values())
+    if plots:
+        from sb3_irrl.experiments.plots import make_figures
+
+        paths += make_figures(records, os.path.join(out, "figures"), trajectories=trajectories)
+    return paths
+
+
+def run_benchmark(args: argparse.Namespace) -> int:
+    """The Table I grid (the ``benchmark`` sub-command)."""
+    from sb3_irrl.experiments.grid import grid_specs, run_grid
+    from sb3_irrl.experiments.report import load_runs, runs_of
+
+    preset = QUICK_PRESET if args.quick else BENCHMARK_DEFAULTS
+    out = args.out or preset["out"]
+    specs = grid_specs(
+        args.methods,
+        args.pedestrians,
+        args.seeds if args.seeds is not None else preset["seeds"],
+        out=out,
+        verbose=1,
+        **_budget(args, preset),
+    )
+    try:
+        result = run_grid(
+            specs,
+            jobs=args.jobs,
+            backend=args.backend,
+            ray_address=args.ray_address,
+            progress_bar=not args.no_progress_bar,
+            force=args.force,
+        )
+    except KeyboardInterrupt:
+        print("interrupted; run the same command again: finished runs are kept, the others resume", file=sys.stderr)
+        return 130
+    records = runs_of(load_runs(out), specs)
+    print(
+        f"{len(result.finished)} runs finished, {len(result.skipped)} skipped (done before), {len(result.failed)} failed "
+        f"in {result.seconds:.0f} s",
+        file=sys.stderr,
+    )
+    if records:
+        paths = _report(out, records, not args.no_plots, not args.no_trajectories)
+        with open(os.path.join(out, "table.md"), encoding="utf-8") as file:
+            print(file.read(), end="")
+        print("wrote " + ", ".join(paths))
+    for run_dir, error in result.failed.items():
+        print(f"FAILED {run_dir}: {error.strip().splitlines()[-1] if error.strip() else error}", file=sys.stderr)
+    return 0 if result.ok else 1
+
+
+def add_benchmark_parser(subparsers: Any) -> None:
+    """Add ``sb3-irrl benchmark``."""
+    parser = subparsers.add_parser(
+        "benchmark",
+        help="the paper's Table I grid (methods x pedestrian models x seeds) in parallel, tables and figures",
+        description=(
+            "Run every method on every pedestrian model with every seed in parallel worker processes (or Ray tasks), "
+            "then write table.md/csv/json (mean ± std over seeds, the paper's columns) and figures/. Finished runs are "
+            "skipped, interrupted ones resume from their last checkpoint."
+        ),
+    )
+    parser.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
+    parser.add_argument("--pedestrians", nargs="+", choices=list(PEDESTRIANS), default=list(PEDESTRIANS))
+    parser.add_argument("--seeds", nargs="+", type=int, default=None, help=f"default {BENCHMARK_DEFAULTS['seeds']}")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=(
+            f"tiny budgets ({QUICK_PRESET['episodes']} episodes, curves every {QUICK_PRESET['eval_every']} on "
+            f"{QUICK_PRESET['eval_episodes']} cases, {QUICK_PRESET['final_episodes']} final cases, "
+            f"seeds {QUICK_PRESET['seeds']}, out {QUICK_PRESET['out']}): every table and figure in minutes; "
+            "explicit options win"
+        ),
+    )
+    parser.add_argument("--out", default=None, help=f"output folder (default {BENCHMARK_DEFAULTS['out']})")
+    parser.add_argument(
+        "--jobs", type=_positive, default=max(1, len(os.sched_getaffinity(0))), help="parallel runs (default: CPUs)"
+    )
+    parser.add_argument("--backend", choices=["process", "ray"], default="process")
+    parser.add_argument("--ray-address", default=None, help="an existing Ray cluster (default: start a local instance)")
+    _add_budget_arguments(parser, _defaults_text(BENCHMARK_DEFAULTS) + f", seeds {BENCHMARK_DEFAULTS['seeds']}")
+    parser.add_argument("--no-plots", action="store_true", help="tables only")
+    parser.add_argument("--no-trajectories", action="store_true", help="no trajectory figures")
+    parser.add_argument("--no-progress-bar", action="store_true")
+    parser.add_argument("--force", action="store_true", help="delete the grid's earlier runs (finished or not) and rerun them")
+    parser.set_defaults(func=run_benchmark)
+
+
+# ------------------------------------------------------------------------------------------------------------- plot
+def run_plot(args: argparse.Namespace) -> int:
+    """Figures (and tables) of every finished run in a folder (the ``plot`` sub-command)."""
+    from sb3_irrl.experiments.plots import make_figures
+    from sb3_irrl.experiments.report import load_runs, write_tables
+
+    records = load_runs(args.folder)
+    if not records:
+        raise ValueError(f"no finished runs (runs/<pedestrians>/<method>/seed<k>/run.json) under {args.folder!r}")
+    paths = make_figures(records, args.out or os.path.join(args.folder, "figures"), trajectories=not args.no_trajectories)
+    if args.tables:
+        paths += list(write_tables(records, args.folder).values())
+    print("wrote " + ", ".join(paths))
+    return 0
+
+
+def add_plot_parser(subparsers: Any) -> None:
+    """Add ``sb3-irrl plot``."""
+    parser = subparsers.add_parser(
+        "plot",
+        help="learning curves, the incremental-methods figure, the residual ablation, trajectories (PNG)",
+        description="Draw the figures of every finished run under FOLDER (written by train or benchmark).",
+    )
+    parser.add_argument("folder", help="a train/benchmark output folder")
+    parser.add_argument("--out", default=None, help="figure folder (default FOLDER/figures)")
+    parser.add_argument("--no-trajectories", action="store_true", help="skip the trajectory comparisons")
+    parser.add_argument("--tables", action="store_true", help="also (re)write table.md/csv/json of all runs in FOLDER")
+    parser.set_defaults(func=run_plot)

@@ -1,0 +1,245 @@
+"""The methods of the paper's Table I: name -> how to build the model and its environments.
+
+Hyperparameters come from the packaged rl-zoo3 files through :func:`sb3_irrl.zoo.load_hyperparams` (one source
+of truth for ``sb3-irrl-zoo`` and ``sb3-irrl train/benchmark``). Every learning method except the ablation learns a
+residual on the SFM base controller (``ResidualActionWrapper`` as configured in the zoo file); ``sfm`` is the base
+controller itself (no training) and ``irrl_no_residual`` is the paper's ablation: IRRL's ``MultiInputPolicy`` on
+the plain ``CrowdNavEnv`` (no base action, the policy's action is the velocity command), with the same GATv2 crowd
+encoder and the same hyperparameters as ``irrl``.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import gymnasium as gym
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_irrl.zoo import ZooHyperparams
+
+__all__ = [
+    "METHODS",
+    "PEDESTRIANS",
+    "Method",
+    "NormalizedPolicy",
+    "build_envs",
+    "build_model",
+    "check_method",
+    "check_pedestrians",
+    "load_model",
+    "normalize_stats_path",
+]
+
+
+@dataclass(frozen=True)
+class Method:
+    """One row of the table.
+
+    :param name: key used on the command line and in file names
+    :param label: row label of the table (the paper's wording)
+    :param algo: zoo algorithm key whose config is used (``None``: no learning)
+    :param residual: learns a residual on the SFM base (``ResidualActionWrapper``)
+    :param group: ``"base"``, ``"buffer"`` (replay-buffer RL), ``"incremental"`` or ``"ablation"``
+    """
+
+    name: str
+    label: str
+    algo: str | None
+    residual: bool
+    group: str
+
+    @property
+    def learns(self) -> bool:
+        """Whether the method trains a model (all but the base controller)."""
+        return self.algo is not None
+
+
+#: The methods in the paper's table order, then the ablation.
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method("sfm", "SFM (base policy)", None, False, "base"),
+        Method("sac", "SAC (w/ buffer)", "sac", True, "buffer"),
+        Method("td3", "TD3 (w/ buffer)", "td3", True, "buffer"),
+        Method("ppo", "PPO (w/ buffer)", "ppo", True, "buffer"),
+        Method("stream_ac", "Stream AC(λ) (w/o buffer)", "stream_ac", True, "incremental"),
+        Method("sac1", "SAC-1 (w/o buffer)", "sac1", True, "incremental"),
+        Method("td3_1", "TD3-1 (w/o buffer)", "td3_1", True, "incremental"),
+        Method("irrl", "IRRL (w/o buffer)", "irrl", True, "incremental"),
+        Method("irrl_no_residual", "IRRL w/o residual (ablation)", "irrl", False, "ablation"),
+    )
+}
+
+#: Pedestrian model key -> table scenario label (the same labels as ``sb3-irrl baselines``).
+PEDESTRIANS: dict[str, str] = {"sfm": "SFM pedestrians", "orca": "ORCA pedestrians"}
+
+
+def check_method(name: str) -> Method:
+    """The :class:`Method` called ``name``; a clear ``ValueError`` for an unknown one."""
+    if name not in METHODS:
+        raise ValueError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")
+    return METHODS[name]
+
+
+def check_pedestrians(name: str) -> str:
+    """Validate a pedestrian model key (``"sfm"`` or ``"orca"``)."""
+    if name not in PEDESTRIANS:
+        raise ValueError(f"unknown pedestrian model {name!r}; choose from {', '.join(PEDESTRIANS)}")
+    return name
+
+
+def _merge(base: dict[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` updated with ``overrides``; ``policy_kwargs`` dicts are merged key by key."""
+    merged = dict(base)
+    for key, value in overrides.items():
+        if key == "policy_kwargs" and isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
+            merged[key] = {**merged[key], **value}
+        else:
+            merged[key] = value
+    return merged
+
+
+def hyperparams(method: Method, pedestrians: str, config: str | None = None) -> ZooHyperparams:
+    """The zoo entry of ``method`` for ``pedestrians`` (``config``: another YAML file in the zoo format)."""
+    from sb3_irrl.zoo import load_hyperparams
+
+    if method.algo is None:
+        raise ValueError(f"method {method.name!r} does not learn: it has no hyperparameters")
+    return load_hyperparams(method.algo, check_pedestrians(pedestrians), config=config)
+
+
+def build_envs(
+    method: Method,
+    pedestrians: str,
+    *,
+    config: str | None = None,
+    wrapper_overrides: Mapping[str, Any] | None = None,
+) -> gym.Env:
+    """One environment of ``method`` (training or evaluation, without ``Monitor``): the zoo's residual env, the plain
+    circle crossing for the ablation, the plain ``CrowdNavEnv(human_policy=pedestrians, robot_visible=True)`` for ``sfm``.
+
+    :param method: the method
+    :param pedestrians: ``"sfm"`` or ``"orca"``
+    :param config: zoo YAML file replacing the packaged one
+    :param wrapper_overrides: replace residual-wrapper arguments (e.g. ``residual_scale``)
+    """
+    import gymnasium as gym
+
+    check_pedestrians(pedestrians)
+    if method.algo is None:
+        from sb3_irrl.envs import CrowdNavEnv
+
+        return CrowdNavEnv(human_policy=pedestrians, robot_visible=True)  # type: ignore[arg-type]
+    hp = hyperparams(method, pedestrians, config)
+    if method.residual:
+        return hp.make_env(dict(wrapper_overrides or {}))
+    if wrapper_overrides:
+        raise ValueError(
+            f"method {method.name!r} has no residual wrapper: wrapper overrides {dict(wrapper_overrides)} make no sense"
+        )
+    return gym.make(hp.env_id, **hp.env_kwargs)
+
+
+def build_model(
+    method: Method,
+    env: Any,
+    *,
+    pedestrians: str,
+    seed: int,
+    config: str | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    tensorboard_log: str | None = None,
+    verbose: int = 0,
+) -> BaseAlgorithm:
+    """A fresh model of ``method`` on ``env`` with the zoo's hyperparameters.
+
+    :param method: a learning method
+    :param env: the (Monitor-wrapped, possibly vectorised) training environment
+    :param pedestrians: ``"sfm"`` or ``"orca"`` (selects the zoo entry)
+    :param seed: random seed
+    :param config: zoo YAML file replacing the packaged one
+    :param overrides: constructor arguments replacing those of the config (``policy_kwargs`` merged key by key)
+    :param tensorboard_log: TensorBoard folder or ``None``
+    :param verbose: SB3 verbosity
+    """
+    hp = hyperparams(method, pedestrians, config)
+    kwargs = _merge(hp.model_kwargs(), overrides or {})
+    kwargs["policy_kwargs"] = copy.deepcopy(kwargs.get("policy_kwargs") or {})  # SB3 extends the dict it is given
+    policy: Any = hp.policy
+    if not method.residual:
+        # The paper's ablation: same learner and crowd encoder, no base controller (the action is the command).
+        from sb3_irrl.policies import GATv2Extractor
+
+        policy = "MultiInputPolicy"
+        kwargs["policy_kwargs"].setdefault("features_extractor_class", GATv2Extractor)
+    if "device" not in kwargs:
+        kwargs["device"] = "cpu"  # small networks, batch-of-one updates: the CPU is fastest
+    return hp.algo_class(policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, **kwargs)
+
+
+class NormalizedPolicy:
+    """A model whose observations are normalised by frozen ``VecNormalize`` statistics (for evaluation).
+
+    :param model: the trained model
+    :param vec_normalize: the training ``VecNormalize`` (its statistics are used, never updated)
+    """
+
+    def __init__(self, model: Any, vec_normalize: VecNormalize) -> None:
+        self.model = model
+        self.vec_normalize = vec_normalize
+
+    def predict(
+        self,
+        observation: Any,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """SB3's ``predict`` on the normalised observation."""
+        return self.model.predict(
+            self.vec_normalize.normalize_obs(observation),
+            state=state,
+            episode_start=episode_start,
+            deterministic=deterministic,
+        )
+
+
+def normalize_stats_path(model_path: str) -> str:
+    """Where the ``VecNormalize`` statistics of a model file live: ``model.zip`` -> ``model_vecnormalize.pkl``."""
+    stem = model_path[:-4] if model_path.endswith(".zip") else model_path
+    return stem + "_vecnormalize.pkl"
+
+
+def load_model(method: Method, path: str, device: str = "cpu") -> Any:
+    """Load a model saved by a run of ``method`` (and its ``VecNormalize`` statistics when the run normalised).
+
+    :param method: the method that trained it
+    :param path: the ``.zip`` file
+    :param device: torch device
+    :return: the model, or a :class:`NormalizedPolicy` around it
+    """
+    from sb3_irrl.zoo import ZOO_ALGOS
+
+    if method.algo is None:
+        raise ValueError(f"method {method.name!r} does not learn: there is no model to load")
+    if not os.path.isfile(path):
+        raise ValueError(f"model file {path!r} does not exist")
+    model = ZOO_ALGOS[method.algo].load(path, device=device)
+    stats = normalize_stats_path(path)
+    if os.path.isfile(stats):
+        import pickle
+
+        with open(stats, "rb") as file:
+            vec_normalize = pickle.load(file)
+        vec_normalize.training = False
+        vec_normalize.norm_reward = False
+        return NormalizedPolicy(model, vec_normalize)
+    return model
