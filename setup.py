@@ -40,7 +40,9 @@ extras = {
         "pyyaml",
     ],
 }
-extras["all"] = sorted({pkg for group in ("zoo", "ray") for pkg in extras[group]})
+# The ROS 2 tests (tests/test_robot_ros.py: real rclpy nodes in a private network namespace) run in CI too.
+extras["tests"] += extras["robot"]
+extras["all"] = sorted({pkg for group in ("zoo", "ray", "robot") for pkg in extras[group]})
 
 setup(
     name="sb3_irrl",

@@ -200,7 +200,10 @@ def summarize(folder: str) -> None:
         group = [r for r in runs if r["human_policy"] == human_policy]
         if not group:
             continue
-        for label, pick in (("SFM (base)", lambda r: r["base"]), ("IRRL", lambda r: r["final"])):
+        choices: list[tuple[str, Any]] = [("SFM (base)", lambda r: r["base"]), ("IRRL, final model", lambda r: r["final"])]
+        if all(r.get("best_val") for r in group):
+            choices.append(("IRRL, best on validation", lambda r: r["best_val"]))
+        for label, pick in choices:
             values = {k: [pick(r)[k] for r in group] for k in keys}
             cells = [f"{np.mean(v):.3f} ± {np.std(v):.3f}" for v in values.values()]
             episodes = "-" if label.startswith("SFM") else str(group[0]["episodes"])

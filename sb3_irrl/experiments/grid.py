@@ -85,6 +85,10 @@ def _worker_init() -> None:
     """Pool worker start: one thread for torch and the numerical libraries (set before torch is imported)."""
     for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ[name] = "1"
+    # a worker must not outlive a killed grid (its run resumes from the checkpoint on the next start)
+    from sb3_irrl.robot.safety import set_parent_death_signal
+
+    set_parent_death_signal()
 
 
 def execute_spec(spec_dict: dict[str, Any]) -> tuple[str, str]:
@@ -146,6 +150,19 @@ class _Progress:
             self.bar.close()
 
 
+def _record(
+    result: GridResult, progress: _Progress, spec: RunSpec, status: str, text: str, log: Callable[[str], None]
+) -> None:
+    """Book one finished task (ok or failed) of either backend."""
+    if status == "ok":
+        result.finished.append(spec)
+        progress.finished.add(spec.run_dir)
+        log(f"finished {spec.run_dir}")
+    else:
+        result.failed[spec.run_dir] = text
+        log(f"FAILED {spec.run_dir} (see its log.txt):\n{text}")
+
+
 def _run_processes(
     todo: list[RunSpec], jobs: int, result: GridResult, progress: _Progress, log: Callable[[str], None], retries: int
 ) -> None:
@@ -175,13 +192,7 @@ def _run_processes(
                         continue
                     except Exception as error:  # e.g. a result that could not be sent back
                         status, text = "failed", f"{type(error).__name__}: {error}"
-                    if status == "ok":
-                        result.finished.append(spec)
-                        progress.finished.add(spec.run_dir)
-                        log(f"finished {spec.run_dir}")
-                    else:
-                        result.failed[spec.run_dir] = text
-                        log(f"FAILED {spec.run_dir} (see its log.txt):\n{text}")
+                    _record(result, progress, spec, status, text, log)
                 progress.refresh(len(result.finished) + len(result.skipped), n_runs)
         except BaseException:  # Ctrl-C: stop the workers now (their runs resume from their checkpoints)
             processes = getattr(pool, "_processes", None) or {}  # CPython's pid -> Process (no public API)
@@ -233,13 +244,7 @@ def _run_ray(
                     status, text = ray.get(ref)
                 except Exception as error:  # the task failed for Ray (worker died too often, node lost)
                     status, text = "failed", f"{type(error).__name__}: {error}"
-                if status == "ok":
-                    result.finished.append(spec)
-                    progress.finished.add(spec.run_dir)
-                    log(f"finished {spec.run_dir}")
-                else:
-                    result.failed[spec.run_dir] = text
-                    log(f"FAILED {spec.run_dir} (see its log.txt):\n{text}")
+                _record(result, progress, spec, status, text, log)
             progress.refresh(len(result.finished) + len(result.skipped), n_runs)
     finally:
         if started:

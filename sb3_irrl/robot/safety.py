@@ -331,6 +331,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     node = None
     safety = None
+    executor = None
     try:
         safety = SafetyNode(config)
         node = safety.node
@@ -345,6 +346,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             safety.stop("exception")
         raise
     finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)  # while the context is up (else its __del__ complains at exit)
         if safety is not None:
             safety.close()
         rclpy.try_shutdown()

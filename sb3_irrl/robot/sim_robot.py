@@ -281,6 +281,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     log = open(args.command_log, "a", encoding="utf-8") if args.command_log else None  # noqa: SIM115
+    executor = None
     try:
         robot = SimRobotNode(config, command_log=log)
         executor = rclpy.executors.SingleThreadedExecutor()
@@ -290,6 +291,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             executor.spin_once(timeout_sec=0.02)
         robot.node.destroy_node()
     finally:
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)  # while the context is up (else its __del__ complains at exit)
         if log is not None:
             log.close()
         rclpy.try_shutdown()
