@@ -178,7 +178,7 @@ class RosCrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         node.create_subscription(String, t.safety_status.name, self._on_safety, ros_io.qos(t.safety_status))
         self._marker_pub = node.create_publisher(MarkerArray, t.markers.name, ros_io.qos(t.markers))
         self._TwistStamped = TwistStamped
-        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor: Any = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(node)
         if cfg.safety.spawn_process:
             self._request_pub = node.create_publisher(TwistStamped, t.cmd_request.name, ros_io.qos(t.cmd_request))
