@@ -339,3 +339,4 @@ def test_ray_backend_runs_the_grid_on_a_local_instance(tmp_path: Path) -> None:
     assert all(os.path.getsize(os.path.join(r["_dir"], "log.txt")) > 0 for r in records)  # the task's output
     again = run_grid(specs, jobs=2, backend="ray", progress_bar=False, log=lambda line: None)
     assert len(again.skipped) == 3 and not again.finished  # skipped before Ray is even started
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # Ray's handlers are gone again

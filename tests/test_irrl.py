@@ -456,7 +456,11 @@ def test_learn_without_budget_until_callback_stops() -> None:
     assert model._n_updates == 149  # the step whose callback said stop is not learned from
 
 
+@pytest.mark.timeout(120)
 def test_keyboard_interrupt_leaves_a_consistent_saveable_model(tmp_path: Path) -> None:
+    # IRRL defers Ctrl-C only under Python's default handler (another library's handler is left alone)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler, "a previous test left a SIGINT handler"
+
     class CtrlC(BaseCallback):
         def _on_step(self) -> bool:
             if self.num_timesteps == 60:

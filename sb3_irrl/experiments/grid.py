@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
@@ -225,6 +227,9 @@ def _run_ray(
         raise ValueError("--backend ray needs Ray: pip install 'sb3_irrl[ray]'") from error
 
     started = False
+    # ray.init installs its own signal handlers; restore the caller's when Ray is shut down again (a library call
+    # must not leave, e.g., a SIGINT handler behind that swallows the next Ctrl-C)
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     if not ray.is_initialized():
         if address:
             ray.init(address=address, log_to_driver=False)
@@ -249,6 +254,10 @@ def _run_ray(
     finally:
         if started:
             ray.shutdown()
+            if threading.current_thread() is threading.main_thread():
+                for sig, handler in handlers.items():
+                    if handler is not None:
+                        signal.signal(sig, handler)
 
 
 def run_grid(
