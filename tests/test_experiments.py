@@ -331,7 +331,9 @@ def test_ray_backend_runs_the_grid_on_a_local_instance(tmp_path: Path) -> None:
     specs = grid_specs(
         ["sfm", "irrl"], ["sfm"], [0, 1], episodes=3, eval_every=3, eval_episodes=2, final_episodes=3, out=str(tmp_path)
     )
+    sigint_before = signal.getsignal(signal.SIGINT)
     result = run_grid(specs, jobs=2, backend="ray", progress_bar=False, log=lambda line: None)
+    assert signal.getsignal(signal.SIGINT) is sigint_before  # ray.init's handlers are gone again
     assert result.ok, result.failed
     assert len(result.finished) == 3
     records = load_runs(str(tmp_path))
@@ -339,4 +341,3 @@ def test_ray_backend_runs_the_grid_on_a_local_instance(tmp_path: Path) -> None:
     assert all(os.path.getsize(os.path.join(r["_dir"], "log.txt")) > 0 for r in records)  # the task's output
     again = run_grid(specs, jobs=2, backend="ray", progress_bar=False, log=lambda line: None)
     assert len(again.skipped) == 3 and not again.finished  # skipped before Ray is even started
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # Ray's handlers are gone again

@@ -4,6 +4,7 @@ import copy
 import math
 import os
 import signal
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -456,10 +457,18 @@ def test_learn_without_budget_until_callback_stops() -> None:
     assert model._n_updates == 149  # the step whose callback said stop is not learned from
 
 
+@pytest.fixture
+def default_sigint() -> Iterator[None]:
+    """Python's default SIGINT handler for the test: IRRL defers Ctrl-C only under it (another library's handler
+    is left alone), and a process started in the background by a non-interactive shell begins with SIGINT
+    ignored."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 @pytest.mark.timeout(120)
-def test_keyboard_interrupt_leaves_a_consistent_saveable_model(tmp_path: Path) -> None:
-    # IRRL defers Ctrl-C only under Python's default handler (another library's handler is left alone)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler, "a previous test left a SIGINT handler"
+def test_keyboard_interrupt_leaves_a_consistent_saveable_model(tmp_path: Path, default_sigint: None) -> None:
 
     class CtrlC(BaseCallback):
         def _on_step(self) -> bool:
