@@ -320,12 +320,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    stop_event = threading.Event()
+    # The handler only appends to a list: a threading.Event.set() there deadlocks when a second signal lands while
+    # the first handler holds the Event's lock (seen: SIGTERM and the parent-death SIGTERM together).
     received: list[int] = []
 
     def on_signal(signum: int, _frame: Any) -> None:
         received.append(signum)
-        stop_event.set()
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
@@ -338,7 +338,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(node)
         print("safety gate ready", flush=True)
-        while not stop_event.is_set():
+        while not received:
             executor.spin_once(timeout_sec=0.02)
         safety.stop(f"signal {received[0]}" if received else "stopped")
     except BaseException:

@@ -277,9 +277,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    # a list, not a threading.Event: a second signal inside Event.set() would deadlock on the Event's own lock
+    received: list[int] = []
+    signal.signal(signal.SIGINT, lambda signum, _frame: received.append(signum))
+    signal.signal(signal.SIGTERM, lambda signum, _frame: received.append(signum))
     log = open(args.command_log, "a", encoding="utf-8") if args.command_log else None  # noqa: SIM115
     executor = None
     try:
@@ -287,7 +288,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(robot.node)
         print("sim robot ready", flush=True)
-        while not stop.is_set():
+        while not received:
             executor.spin_once(timeout_sec=0.02)
         robot.node.destroy_node()
     finally:
