@@ -88,7 +88,7 @@ def _worker_init() -> None:
     for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ[name] = "1"
     # a worker must not outlive a killed grid (its run resumes from the checkpoint on the next start)
-    from sb3_irrl.robot.safety import set_parent_death_signal
+    from sb3_irrl.common.process import set_parent_death_signal
 
     set_parent_death_signal()
 

@@ -25,7 +25,6 @@ parent-death signal set, so a killed learner also stops the robot at once) or in
 from __future__ import annotations
 
 import argparse
-import ctypes
 import json
 import math
 import signal
@@ -36,6 +35,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from sb3_irrl.common.process import set_parent_death_signal
 from sb3_irrl.robot.config import RobotConfig, SafetyConfig, load_config
 
 __all__ = ["GateOutput", "SafetyGate", "SafetyNode", "main", "set_parent_death_signal"]
@@ -170,17 +170,6 @@ class SafetyGate:
         max_dw = cfg.max_angular_accel * dt
         wz = lw + max(-max_dw, min(max_dw, wz - lw))
         return GateOutput(vx, vy, wz, True, "ok")
-
-
-def set_parent_death_signal(sig: int = signal.SIGTERM) -> None:
-    """Ask Linux to send ``sig`` to this process when its parent dies (``prctl(PR_SET_PDEATHSIG)``; no-op elsewhere)."""
-    if not sys.platform.startswith("linux"):
-        return
-    try:
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, int(sig), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
-    except OSError:  # pragma: no cover
-        pass
 
 
 class SafetyNode:

@@ -263,7 +263,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--parent-death", action="store_true", help="exit when the parent process dies")
     args = parser.parse_args(argv)
     if args.parent_death:
-        from sb3_irrl.robot.safety import set_parent_death_signal
+        from sb3_irrl.common.process import set_parent_death_signal
 
         set_parent_death_signal(signal.SIGTERM)
     if args.config_json:
