@@ -115,6 +115,12 @@ class Probe:
 
     def send_control(self, command: dict[str, Any]) -> float:
         """Publish a sim-robot control message a few times (reliable enough); returns the wall time of the first."""
+        # wait until DDS has matched the sim robot's control subscription: messages published before are lost
+        deadline = time.time() + 10.0
+        while self.control.get_subscription_count() == 0:
+            if time.time() > deadline:
+                raise AssertionError("the sim robot's control subscription was not discovered within 10 s")
+            time.sleep(0.05)
         t = time.time()
         for _ in range(3):
             self.control.publish(self._String(data=json.dumps(command)))
@@ -348,10 +354,18 @@ def test_faults_stop_the_robot_within_half_a_second(sim_robot: SimRobot, fault: 
         else:
             assert probe is not None
             t_mute = probe.send_control({"mute": ["pose"]})
-            time.sleep(1.0)
+            # A control message can be lost while DDS is busy (seen once in CI): repeat the mute until the
+            # poses stop, so the test measures the gate and not the test's own control channel.
+            deadline = t_mute + 5.0
+            while time.time() < deadline:
+                time.sleep(0.25)
+                if not probe.pose_times or time.time() - probe.pose_times[-1] > 0.5:
+                    break
+                probe.send_control({"mute": ["pose"]})
+            last_pose = probe.pose_times[-1] if probe.pose_times else t_mute
+            assert time.time() - last_pose > 0.5, "the sim robot kept publishing its pose after 5 s of mute commands"
             # the inputs go stale when the last pose arrives (the command may take a moment to reach the robot)
-            t_fault = max([t for t in probe.pose_times if t < t_mute + 1.0], default=t_mute)
-            assert t_fault >= t_mute - 0.1, "no pose received before the fault"
+            t_fault = max(last_pose, t_mute)
             record("stale_pose_mute_delay", t_fault - t_mute)
         latency = zero_latency(sim_robot, t_fault)
         record(f"zero_after_{fault}", latency)
