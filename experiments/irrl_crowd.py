@@ -32,8 +32,15 @@ from sb3_irrl.evaluation import evaluate_navigation
 from sb3_irrl.wrappers import ResidualActionWrapper
 
 
-def make_env(human_policy: str, residual_scale: float | None, n_humans: int = 5) -> ResidualActionWrapper:
-    env = CrowdNavEnv(human_policy=human_policy, robot_visible=True, n_humans=n_humans)  # type: ignore[arg-type]
+def make_env(
+    human_policy: str, residual_scale: float | None, n_humans: int = 5, timeout_terminates: bool = False
+) -> ResidualActionWrapper:
+    env = CrowdNavEnv(
+        human_policy=human_policy,  # type: ignore[arg-type]
+        robot_visible=True,
+        n_humans=n_humans,
+        timeout_terminates=timeout_terminates,
+    )
     return ResidualActionWrapper(env, SocialForcePolicy(), residual_scale=residual_scale)
 
 
@@ -81,6 +88,28 @@ class EpisodeEvaluation(BaseCallback):
         self.episodes = 0
         self.train_outcomes: list[float] = []
         self.start = time.perf_counter()
+        self.probe_obs: dict[str, th.Tensor] | None = None
+
+    def crowd_attention(self) -> dict[str, float]:
+        """Mean weight the actor's and the critic's GATv2 put on the pedestrians (1 - self-loop) on fixed states."""
+        if self.probe_obs is None:
+            probe: list[dict[str, np.ndarray]] = []
+            for case in range(20):  # validation cases 0-19 driven by the base (zero residual), every 4th state
+                obs, _ = self.eval_env.reset(options={"case": case, "phase": "val"})
+                for step in range(16):
+                    if step % 4 == 3:
+                        probe.append(obs)
+                    obs, _, terminated, truncated, _ = self.eval_env.step(np.zeros(2, dtype=np.float32))
+                    if terminated or truncated:
+                        break
+            self.probe_obs = {k: th.as_tensor(np.stack([o[k] for o in probe])) for k in probe[0]}
+        out = {}
+        for name in ("actor", "critic"):
+            extractor = getattr(getattr(self.model, name), "features_extractor", None)
+            if hasattr(extractor, "robot_attention"):
+                alpha = extractor.robot_attention(self.probe_obs)  # type: ignore[union-attr]
+                out[f"{name}_crowd_attention"] = float(1.0 - alpha[:, 0].mean())
+        return out
 
     def evaluate(self) -> None:
         metrics = evaluate_navigation(self.model, self.eval_env, n_episodes=self.eval_cases).as_dict()
@@ -93,6 +122,7 @@ class EpisodeEvaluation(BaseCallback):
             "critic_lr": float(self.model.critic.optimizer.param_groups[0]["lr"]),
             "actor_lr": float(self.model.actor.optimizer.param_groups[0]["lr"]),
             **metrics,
+            **self.crowd_attention(),
         }
         if self.val_cases:
             # model selection on CrowdNav's validation cases (disjoint from the test cases)
@@ -106,7 +136,8 @@ class EpisodeEvaluation(BaseCallback):
         print(
             f"ep {self.episodes:6d} steps {self.num_timesteps:8d} success {metrics['success_rate']:.3f} "
             f"collision {metrics['collision_rate']:.3f} time {metrics['nav_time']:.2f} return {metrics['return']:.3f} "
-            f"(train success {entry['train_success']:.3f}, {entry['wall_s']:.0f} s)",
+            f"(train success {entry['train_success']:.3f}, {entry['wall_s']:.0f} s) crowd attention actor "
+            f"{entry.get('actor_crowd_attention', np.nan):.3f} critic {entry.get('critic_crowd_attention', np.nan):.3f}",
             flush=True,
         )
 
@@ -127,7 +158,7 @@ class EpisodeEvaluation(BaseCallback):
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     th.set_num_threads(1)
-    env = Monitor(make_env(args.human_policy, args.residual_scale, args.n_humans))
+    env = Monitor(make_env(args.human_policy, args.residual_scale, args.n_humans, args.timeout_terminates))
     eval_env = make_env(args.human_policy, args.residual_scale, args.n_humans)
     hyperparams: dict[str, Any] = json.loads(args.hyperparams) if args.hyperparams else {}
     kwargs = dict(hyperparams)
@@ -167,6 +198,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "residual_scale": args.residual_scale,
         "hyperparams": hyperparams,
         "linear_decay": args.linear_decay,
+        "timeout_terminates": args.timeout_terminates,
         "curve": log,
         "final": final,
         "best_val": best,
@@ -249,6 +281,9 @@ def main() -> None:
         "--val-cases", type=int, default=0, help="also evaluate on this many validation cases and keep the best model"
     )
     parser.add_argument("--linear-decay", action="store_true", help="decay both learning rates linearly to 0")
+    parser.add_argument(
+        "--timeout-terminates", action="store_true", help="train with time-outs as terminal (CrowdNav's done), not truncation"
+    )
     parser.add_argument("--out", default="results/irrl")
     parser.add_argument("--summarize", metavar="FOLDER", help="summarise the runs in FOLDER instead of training")
     args = parser.parse_args()

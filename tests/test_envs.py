@@ -86,6 +86,12 @@ class TestRewardTable:
         with pytest.raises(RuntimeError, match="reset"):
             env.step(STILL)
 
+    def test_timeout_terminates_on_request(self) -> None:
+        """timeout_terminates=True: CrowdNav's done at the same step, reward 0, terminated instead of truncated."""
+        env = static_human_env(0.7, -4.0, timeout_terminates=True)
+        flags = [env.step(STILL)[2:4] for _ in range(97)]
+        assert flags[:-1] == [(False, False)] * 96 and flags[-1] == (True, False)
+
 
 def test_collision_between_steps_is_detected() -> None:
     """A pedestrian crossing the robot within one step collides although both end points are clear."""

@@ -48,6 +48,8 @@ VARIANTS = [
     {"n_layers": 2, "graph": "complete", "heads": 2},
     {"n_layers": 3, "graph": "complete", "heads": 2, "concat": False, "residual": True, "share_weights": True},
     {"n_layers": 2, "graph": "star", "heads": 3, "residual": True},
+    {"robot_skip": True},
+    {"n_layers": 2, "heads": 2, "robot_skip": True},
 ]
 
 
@@ -82,6 +84,23 @@ def test_features_dim_and_base_action() -> None:
     assert GATv2Extractor(make_space(), hidden_dim=16, heads=2, concat=False).features_dim == 18
     assert GATv2Extractor(make_space(), hidden_dim=16, include_base_action=False).features_dim == 16
     assert GATv2Extractor(make_space(base_action=False), hidden_dim=16).features_dim == 16  # key absent: ignored
+
+
+@pytest.mark.parametrize("n_layers", [1, 2])
+def test_robot_skip_appends_the_robot_embedding(n_layers: int) -> None:
+    """robot_skip: features = [GATv2 robot output, ReLU(robot embedding), base action]; the skip ignores the crowd."""
+    ext = make_extractor(torch.float64, n_layers=n_layers, robot_skip=True)
+    plain = make_extractor(torch.float64, n_layers=n_layers)  # same seed: same parameters
+    assert ext.features_dim == 16 + 16 + 2 and plain.features_dim == 16 + 2
+    obs = make_obs([5, 2, 0], torch.float64, seed=4)
+    out = ext(obs)
+    assert torch.equal(out[:, :16], plain(obs)[:, :16])
+    robot_embedding = torch.relu(obs["robot"] @ ext.embed.weight[:5] + ext.embed.weight[5])
+    assert torch.allclose(out[:, 16:32], robot_embedding, atol=1e-12)
+    assert torch.equal(out[:, 32:], obs["base_action"])
+    moved = dict(obs, humans=obs["humans"] + 1.0)
+    assert torch.equal(ext(moved)[:, 16:], out[:, 16:])
+    assert not torch.allclose(ext(moved)[:2, :16], out[:2, :16])  # the attention part does see the crowd
 
 
 @pytest.mark.parametrize("kwargs", VARIANTS, ids=str)
@@ -250,3 +269,23 @@ def test_bad_arguments() -> None:
         GATv2Extractor(make_space(), n_layers=0)
     with pytest.raises(ValueError, match="graph"):
         GATv2Extractor(make_space(), graph="ring")
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"n_layers": 2, "heads": 2}], ids=str)
+def test_robot_attention_is_the_attention_the_forward_pass_uses(kwargs: dict) -> None:
+    """robot_attention: rows sum to 1 per head, 0 on padding, and reproduce the robot node's output."""
+    ext = make_extractor(torch.float64, include_base_action=False, **kwargs)
+    obs = make_obs([5, 2, 0], torch.float64, seed=5)
+    alpha = ext.robot_attention(obs)
+    heads = kwargs.get("heads", 1)
+    assert alpha.shape == (3, 1 + MAX_HUMANS, heads)
+    assert torch.allclose(alpha.sum(1), torch.ones(3, heads, dtype=torch.float64), atol=1e-12)
+    assert torch.all(alpha[1, 3:] == 0) and torch.all(alpha[2, 1:] == 0) and torch.all(alpha[2, 0] == 1)
+    # rebuild the robot node output from the coefficients: sum_j alpha_j W_l x_j + bias
+    x = torch.relu(ext.embed(obs["robot"], obs["humans"]))
+    for conv in ext._conv_list[:-1]:
+        x = torch.relu(conv(x, torch.constant_pad_nd(obs["mask"] == 0, (1, 0), False)))
+    last = ext._conv_list[-1]
+    x_l = (x @ last.weight_l + last.bias_l).view(3, 1 + MAX_HUMANS, heads, 16)
+    rebuilt = (alpha.unsqueeze(-1) * x_l).sum(1).reshape(3, heads * 16) + last.bias
+    assert torch.allclose(ext(obs), rebuilt, atol=1e-10)

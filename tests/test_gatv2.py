@@ -21,13 +21,15 @@ CONFIGS = [
 ]
 
 
-def _edges(n_humans: int, graph: str, offset: int) -> list[tuple[int, int]]:
-    """Edges (source, target) of one graph; PyG adds the self-loops itself."""
+def _edges(n_humans: int, graph: str, offset: int, pedestrian_self_loops: bool = False) -> list[tuple[int, int]]:
+    """Edges (source, target) of one graph; PyG adds the self-loops itself unless given the pedestrians' here."""
     nodes = range(n_humans + 1)
     if graph == "star":
         pairs = [(j, 0) for j in range(1, n_humans + 1)]
     else:
         pairs = [(j, i) for j in nodes for i in nodes if i != j]
+    if pedestrian_self_loops:
+        pairs += [(j, j) for j in range(1, n_humans + 1)]
     return [(j + offset, i + offset) for j, i in pairs]
 
 
@@ -39,28 +41,47 @@ def _batch(n_humans: list[int], dtype: torch.dtype, seed: int) -> tuple[torch.Te
     return x, pad
 
 
-def _reference(conv: torch.nn.Module, x: torch.Tensor, n_humans: list[int], graph: str) -> tuple[torch.Tensor, torch.Tensor]:
+def _reference(
+    conv: torch.nn.Module, x: torch.Tensor, n_humans: list[int], graph: str, pedestrian_self_loops: bool = False
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Run PyG on the disjoint union of the real parts of the graphs; returns (output rows, input leaf)."""
     rows, edges, offset = [], [], 0
     for b, n in enumerate(n_humans):
         rows.append(x[b, : n + 1])
-        edges += _edges(n, graph, offset)
+        edges += _edges(n, graph, offset, pedestrian_self_loops)
         offset += n + 1
     x_real = torch.cat(rows).detach().requires_grad_(True)
     edge_index = torch.tensor(edges, dtype=torch.long).t().reshape(2, -1)
     return conv(x_real, edge_index), x_real
 
 
-def _pair(config: tuple, dtype: torch.dtype, seed: int = 0) -> tuple[Any, DenseGATv2Conv]:
+def _pair(config: tuple, dtype: torch.dtype, seed: int = 0, robot_self_loop: bool = True) -> tuple[Any, DenseGATv2Conv]:
     heads, concat, share, residual, bias, graph = config
     torch.manual_seed(seed)
-    conv = pyg_nn.GATv2Conv(IN_CH, OUT_CH, heads=heads, concat=concat, share_weights=share, residual=residual, bias=bias)
+    conv = pyg_nn.GATv2Conv(
+        IN_CH,
+        OUT_CH,
+        heads=heads,
+        concat=concat,
+        share_weights=share,
+        residual=residual,
+        bias=bias,
+        add_self_loops=robot_self_loop,
+    )
     conv = conv.to(dtype)
     with torch.no_grad():  # PyG starts the output bias at zero: make it non-trivial
         if conv.bias is not None:
             conv.bias.normal_()
     layer = DenseGATv2Conv(
-        IN_CH, OUT_CH, heads=heads, concat=concat, share_weights=share, residual=residual, bias=bias, graph=graph
+        IN_CH,
+        OUT_CH,
+        heads=heads,
+        concat=concat,
+        share_weights=share,
+        residual=residual,
+        bias=bias,
+        graph=graph,
+        robot_self_loop=robot_self_loop,
     ).to(dtype)
     layer.copy_from_pyg(conv)
     return conv, layer
@@ -103,6 +124,42 @@ def test_matches_pyg_float64(config: tuple, robot_only: bool) -> None:
             name,
             (param.grad - ref_grads[name]).abs().max(),
         )
+
+
+@pytest.mark.parametrize("robot_only", [True, False])
+@pytest.mark.parametrize(
+    "config",
+    [(1, True, False, False, True, "star"), (3, False, False, True, True, "star"), (2, True, True, False, True, "complete")],
+    ids=lambda c: "h{}-cat{}-share{}-res{}-bias{}-{}".format(*c),
+)
+def test_without_robot_self_loop_matches_pyg(config: tuple, robot_only: bool) -> None:
+    """robot_self_loop=False equals GATv2Conv(add_self_loops=False) with the pedestrians' self-loops as edges."""
+    graph = config[-1]
+    conv, layer = _pair(config, torch.float64, robot_self_loop=False)
+    n_humans = [0, 1, 3, 5, 0, 2]
+    x, pad = _batch(n_humans, torch.float64, seed=6)
+    x.requires_grad_(True)
+    ref_all, x_ref = _reference(conv, x, n_humans, graph, pedestrian_self_loops=True)
+    out = layer(x, pad, robot_only=robot_only)
+    starts = torch.tensor([0] + [n + 1 for n in n_humans]).cumsum(0)[:-1]
+    ref, got = (ref_all[starts], out) if robot_only else (ref_all, out[~pad])
+    assert torch.isfinite(out).all()
+    assert torch.allclose(got, ref, atol=1e-12, rtol=0), (got - ref).abs().max()
+    # a robot with no pedestrian receives nothing: its output is the bias (plus its residual term)
+    lonely = ref_all[starts[0]]
+    assert torch.allclose(lonely, conv.bias + (conv.res(x[0, 0]) if conv.res is not None else 0.0), atol=1e-12)
+    proj = torch.randn(ref.shape, generator=torch.Generator().manual_seed(7), dtype=torch.float64)
+    (ref * proj).sum().backward()
+    (got * proj).sum().backward()
+    assert x.grad is not None and x_ref.grad is not None
+    assert torch.allclose(x.grad[~pad], x_ref.grad, atol=1e-12, rtol=0)
+    ref_grads = layer.pyg_parameters(conv, grad=True)
+    for name, param in layer.named_parameters():
+        assert param.grad is not None, name
+        assert torch.allclose(param.grad, ref_grads[name], atol=1e-11, rtol=0), name
+    alpha = layer.robot_attention(x.detach(), pad)
+    assert torch.all(alpha[:, 0] == 0) and torch.all(alpha[[0, 4]] == 0)
+    assert torch.allclose(alpha[[1, 2, 3, 5]].sum(1), torch.ones(4, config[0], dtype=torch.float64), atol=1e-12)
 
 
 @pytest.mark.parametrize("graph", ["star", "complete"])

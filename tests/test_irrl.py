@@ -641,3 +641,39 @@ def test_learns_pendulum() -> None:
     # measured (torch 2.13 CPU, seed 0): first 10 episodes -1134, last 10 -381; random actions score about -1200
     assert last > -700.0, (first, last)
     assert last > first + 300.0, (first, last)
+
+
+def test_critic_lookahead_propagates_the_state_by_the_executed_action(tmp_path: Path) -> None:
+    """critic_lookahead: Q encodes [g - u dt, angle, u] and pedestrians [p + w dt, w], w = v_rel + v_robot - u."""
+    env = _crowd_env()
+    kwargs = {"net_arch": [32, 32], "features_extractor_kwargs": {"hidden_dim": 16}, "critic_lookahead": 0.25}
+    model = IRRL("GNNPolicy", env, seed=0, policy_kwargs=kwargs)
+    critic = model.critic
+    assert critic.lookahead_dt == 0.25 and model.actor.features_extractor is not critic.features_extractor
+    obs = {k: th.as_tensor(v)[None] for k, v in env.observation_space.sample().items()}
+    obs["robot"] = th.tensor([[3.0, 4.0, math.atan2(4.0, 3.0), 0.5, 0.0]])
+    obs["humans"][0, 0] = th.tensor([1.0, 2.0, -0.5, 0.3])
+    u = th.tensor([[0.2, -0.4]])
+    moved = critic.propagate(obs, u)
+    np.testing.assert_allclose(moved["robot"][0].numpy(), [2.95, 4.1, math.atan2(4.1, 2.95), 0.2, -0.4], rtol=1e-6)
+    np.testing.assert_allclose(moved["humans"][0, 0].numpy(), [0.95, 2.175, -0.2, 0.7], rtol=1e-6)
+    assert torch_equal(moved["mask"], obs["mask"]) and torch_equal(moved["base_action"], obs["base_action"])
+    # dQ/da now also flows through every pedestrian's encoding: it differs from the plain critic's
+    actions = th.tensor([[0.3, -0.2]], requires_grad=True)
+    (grad,) = th.autograd.grad(critic(obs, actions).sum(), actions)
+    plain = IRRL("GNNPolicy", env, seed=0, policy_kwargs={**kwargs, "critic_lookahead": None}).critic
+    (plain_grad,) = th.autograd.grad(plain(obs, actions).sum(), actions)
+    assert th.isfinite(grad).all() and not th.allclose(grad, plain_grad)
+    model.learn(40)
+    model.save(tmp_path / "lookahead.zip")
+    loaded = IRRL.load(tmp_path / "lookahead.zip", env=_crowd_env())
+    assert loaded.critic.lookahead_dt == 0.25
+    assert th.equal(loaded.critic(obs, actions.detach()), model.critic(obs, actions.detach()))
+    with pytest.raises(ValueError, match="lookahead_dt needs the residual framework"):
+        IRRL("MultiInputPolicy", _crowd_env(), policy_kwargs={"critic_lookahead": 0.25})
+    with pytest.raises(ValueError, match="must be > 0"):
+        IRRL("GNNPolicy", _crowd_env(), policy_kwargs={"critic_lookahead": 0.0})
+
+
+def torch_equal(a: th.Tensor, b: th.Tensor) -> bool:
+    return bool(th.equal(a, b))

@@ -57,7 +57,7 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     **Reward** (paper Eq. 1, CrowdNav's values): time-out 0 (checked first, as CrowdNav does), collision
     -0.25, goal +1, ``(d_min - 0.2) * 0.5 * dt`` when ``d_min < 0.2`` (= ``(d_min - 0.2) * 0.125``), else 0.
     Success and collision *terminate*; reaching ``global_time >= time_limit - 1`` (CrowdNav's test, at most 97
-    steps for 25 s) *truncates*.
+    steps for 25 s) *truncates* (or terminates, with ``timeout_terminates=True``).
 
     **Observation** (robot body frame, x = heading), a ``Dict``:
 
@@ -80,6 +80,9 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     :param scenario: ``"circle_crossing"`` or ``"square_crossing"``
     :param time_step: control period, s
     :param time_limit: episode time limit, s (CrowdNav ends at ``global_time >= time_limit - 1``)
+    :param timeout_terminates: report a time-out as ``terminated`` (CrowdNav's own ``done``, which its trainers
+        do not bootstrap past: a robot that stalls is worth 0) instead of ``truncated`` (the default: the time
+        limit is not part of the task, so value learning bootstraps through it)
     :param circle_radius: circle radius, m
     :param square_width: square side for square crossing, m
     :param robot_radius: m
@@ -108,6 +111,7 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         scenario: Scenario = "circle_crossing",
         time_step: float = 0.25,
         time_limit: float = 25.0,
+        timeout_terminates: bool = False,
         circle_radius: float = 4.0,
         square_width: float = 10.0,
         robot_radius: float = 0.3,
@@ -142,6 +146,7 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.scenario = scenario
         self.time_step = time_step
         self.time_limit = time_limit
+        self.timeout_terminates = timeout_terminates
         self.circle_radius = circle_radius
         self.square_width = square_width
         self.robot_radius = robot_radius
@@ -395,7 +400,8 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
         terminated = truncated = False
         if self.global_time >= self.time_limit - 1:
-            reward, truncated, self.outcome = 0.0, True, "timeout"
+            reward, self.outcome = 0.0, "timeout"
+            terminated, truncated = self.timeout_terminates, not self.timeout_terminates
         elif collision:
             reward, terminated, self.outcome = self.collision_penalty, True, "collision"
         elif reaching_goal:

@@ -255,6 +255,13 @@ class QCritic(BaseModel):
     :param base_action_key: observation key of the base action (residual framework), or ``None``
     :param penultimate_normalization: divide the last hidden features by their L2 norm
     :param normalize_images: SB3 image normalization flag
+    :param lookahead_dt: one-step lookahead (needs ``base_action_key`` and the crowd observation of
+        :class:`~sb3_irrl.envs.CrowdNavEnv`): before encoding, the state is propagated by the executed action
+        ``u`` for ``lookahead_dt`` seconds, the robot moving with ``u`` and the pedestrians keeping their
+        velocities (``robot -> [g - u dt, angle(g - u dt), u]``, pedestrian ``[p, v_rel] -> [p + w dt, w]`` with
+        ``w = v_rel + v_robot - u``), the way CrowdNav's value networks score the propagated state (Chen et al.
+        2019). The encoder then sees ``u`` per pedestrian, so ``dQ/du`` carries the action's geometric effect on
+        each of them; ``u`` is still appended after the encoder. None: the paper's critic.
     """
 
     action_space: spaces.Box
@@ -273,12 +280,31 @@ class QCritic(BaseModel):
         base_action_key: str | None = None,
         penultimate_normalization: bool = True,
         normalize_images: bool = True,
+        lookahead_dt: float | None = None,
     ):
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
         action_dim = get_action_dim(action_space)
         _check_base_action_key(observation_space, base_action_key, action_dim)
+        if lookahead_dt is not None:
+            if not lookahead_dt > 0:
+                raise ValueError(f"lookahead_dt must be > 0 seconds, got {lookahead_dt}")
+            if base_action_key is None or action_dim != 2:
+                raise ValueError("lookahead_dt needs the residual framework (base_action_key) and a 2-D velocity action")
+            assert isinstance(observation_space, spaces.Dict)
+            robot_space, humans_space = observation_space.spaces.get("robot"), observation_space.spaces.get("humans")
+            if (
+                robot_space is None
+                or humans_space is None
+                or robot_space.shape != (5,)
+                or tuple(humans_space.shape or ())[-1:] != (4,)
+            ):
+                raise ValueError(
+                    "lookahead_dt needs CrowdNavEnv's observation: 'robot' (5,) [goal_x, goal_y, goal_angle, vx, vy] "
+                    f"and 'humans' (M, 4) [px, py, vx, vy]; got {robot_space} and {humans_space}"
+                )
+        self.lookahead_dt = lookahead_dt
         self.net_arch = list(net_arch)
         self.features_dim = features_dim
         self.activation_fn = activation_fn
@@ -308,9 +334,23 @@ class QCritic(BaseModel):
                 "activation_fn": self.activation_fn,
                 "base_action_key": self.base_action_key,
                 "penultimate_normalization": self.penultimate_normalization,
+                "lookahead_dt": self.lookahead_dt,
             }
         )
         return data
+
+    def propagate(self, obs: dict[str, th.Tensor], executed: th.Tensor) -> dict[str, th.Tensor]:
+        """
+        The observation one ``lookahead_dt`` later if the robot executes ``executed`` and the pedestrians keep
+        their velocities (see the class docstring); differentiable in ``executed``.
+        """
+        dt = float(self.lookahead_dt)  # type: ignore[arg-type]
+        robot, humans = obs["robot"], obs["humans"]
+        goal = robot[:, :2] - executed * dt
+        angle = th.atan2(goal[:, 1:2], goal[:, 0:1])
+        relative_velocity = humans[..., 2:] + (robot[:, None, 3:5] - executed[:, None, :])
+        position = humans[..., :2] + relative_velocity * dt
+        return dict(obs, robot=th.cat((goal, angle, executed), dim=1), humans=th.cat((position, relative_velocity), dim=-1))
 
     def action_input(self, obs: PyTorchObs, actions: th.Tensor) -> th.Tensor:
         """
@@ -332,8 +372,11 @@ class QCritic(BaseModel):
         :param actions: ``[-1, 1]`` actions ``(batch, action_dim)``
         :return: Q-values ``(batch, 1)``
         """
+        executed = self.action_input(obs, actions)
+        if self.lookahead_dt is not None:
+            obs = self.propagate(obs, executed)  # type: ignore[arg-type]
         features = self.extract_features(obs, self.features_extractor)
-        latent = self.latent_q(th.cat((features, self.action_input(obs, actions)), dim=-1))
+        latent = self.latent_q(th.cat((features, executed), dim=-1))
         if self.penultimate_normalization:
             latent = penultimate_normalize(latent)
         return self.q(latent)

@@ -108,7 +108,8 @@ class GATv2Extractor(BaseFeaturesExtractor):
     """
     GATv2 crowd encoder: robot and pedestrian embeddings, ``n_layers`` GATv2 layers, robot node output.
 
-    ``features = [robot node output (crowd_dim), base_action (if include_base_action and present)]`` with
+    ``features = [robot node output (crowd_dim), robot embedding (hidden_dim, if robot_skip), base_action (if
+    include_base_action and present)]`` with
     ``crowd_dim = hidden_dim * heads`` if ``concat`` else ``hidden_dim``. Invariant to the order of the
     pedestrians; rows with ``mask == 0`` are padding and never influence the output (their values must be finite;
     the environment zero-pads); with no pedestrians the robot node only attends to itself.
@@ -130,6 +131,16 @@ class GATv2Extractor(BaseFeaturesExtractor):
     :param residual: GATv2 skip connection option.
     :param activation_fn: Activation after the embeddings and between GATv2 layers (not after the last one).
     :param include_base_action: Append ``obs["base_action"]`` to the features when the key exists.
+    :param robot_skip: Also append the robot node's own embedding (the first GATv2 layer's input, ``hidden_dim``
+        values), so the robot's state reaches the heads without passing through the attention. Without it the
+        softmax must trade the robot's own state (which carries most of the value: the distance to the goal)
+        against the pedestrians', and a critic trained online learns to attend to its self-loop only: measured on
+        the crowd task, the IRRL critic's attention on the pedestrians fell to exactly 0 (score gaps of 15-38), so
+        its Q-value ignored every pedestrian (``docs/irrl.md``, "the blind critic").
+    :param robot_self_loop: Keep the robot's self-loop in the attention (GATv2's default). False (use with
+        ``robot_skip``): the robot node attends to the pedestrians only, so the attention output is a crowd
+        message (the robot's own state comes through the skip) and cannot collapse onto the robot itself; with no
+        pedestrian the message is the output bias.
     :param negative_slope: LeakyReLU slope of the attention score.
     :param dropout: Attention dropout (training mode only).
     """
@@ -146,6 +157,8 @@ class GATv2Extractor(BaseFeaturesExtractor):
         residual: bool = False,
         activation_fn: type[nn.Module] = nn.ReLU,
         include_base_action: bool = True,
+        robot_skip: bool = False,
+        robot_self_loop: bool = True,
         negative_slope: float = 0.2,
         dropout: float = 0.0,
     ) -> None:
@@ -156,8 +169,9 @@ class GATv2Extractor(BaseFeaturesExtractor):
             raise ValueError(f"graph must be one of {GRAPH_KINDS}, got {graph!r}")
         crowd_dim = hidden_dim * heads if concat else hidden_dim
         use_base = include_base_action and base_dim > 0
-        super().__init__(observation_space, crowd_dim + (base_dim if use_base else 0))
+        super().__init__(observation_space, crowd_dim + (hidden_dim if robot_skip else 0) + (base_dim if use_base else 0))
         self.crowd_dim = crowd_dim
+        self.robot_skip = robot_skip
         self.max_humans = max_humans
         self.include_base_action = use_base
         self.embed = NodeTypeEmbedding(robot_dim, human_dim, max_humans, hidden_dim)
@@ -174,6 +188,7 @@ class GATv2Extractor(BaseFeaturesExtractor):
                 share_weights=share_weights,
                 residual=residual,
                 graph=graph,
+                robot_self_loop=robot_self_loop,
             )
             for d in in_dims
         )
@@ -197,14 +212,33 @@ class GATv2Extractor(BaseFeaturesExtractor):
         if len(convs) == 1 and convs[0].fast_path_ok():  # default configuration: flat 2-D node matrix throughout
             x = activation(self.embed.forward_flat(robot, humans))  # (B * (1 + M), H), robot rows every 1 + M
             features = convs[0].robot_fast(x, self.max_humans + 1, score_bias)
+            if self.robot_skip:
+                features = torch.cat((features, x[:: self.max_humans + 1]), dim=1)
         else:
             x = activation(self.embed.forward(robot, humans))  # (B, 1 + M, H), node 0 = robot
+            robot_embedding = x[:, 0]
             for conv in convs[:-1]:
                 x = activation(conv.forward(x, score_bias))
             features = convs[-1].forward(x, score_bias, robot_only=True)
+            if self.robot_skip:
+                features = torch.cat((features, robot_embedding), dim=1)
         if self.include_base_action:
             features = torch.cat((features, observations["base_action"]), dim=1)
         return features
+
+    @torch.no_grad()
+    def robot_attention(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
+        """
+        Attention of the robot node in the last GATv2 layer: ``(batch, 1 + max_humans, heads)``, column 0 its
+        self-loop, then the pedestrian rows in observation order (0 on padding). A diagnostic: which pedestrians
+        the encoder looks at, and whether it looks at any (``1 - alpha[:, 0]`` is the weight on the crowd).
+        """
+        robot, humans, mask = observations["robot"], observations["humans"], observations["mask"]
+        padding = torch.constant_pad_nd(mask == 0, (1, 0), False)
+        x = self.activation(self.embed.forward(robot, humans))
+        for conv in self._conv_list[:-1]:
+            x = self.activation(conv.forward(x, padding))
+        return self._conv_list[-1].robot_attention(x, padding)
 
 
 class CrowdMLPExtractor(BaseFeaturesExtractor):

@@ -71,6 +71,9 @@ class DenseGATv2Conv(nn.Module):
     :param share_weights: Use the same matrix for sources and targets (``W_r = W_l``).
     :param residual: Add a learnable skip connection ``W_res x_i``.
     :param graph: ``"star"`` (crowd -> robot, plus self-loops) or ``"complete"`` (all real nodes to all).
+    :param robot_self_loop: Keep the robot's self-loop. False: the robot node attends to the real pedestrians only
+        (its output is a pure crowd message, ``bias`` alone when there is none; the pedestrians keep theirs), which
+        equals PyG's ``GATv2Conv(add_self_loops=False)`` given the pedestrians' self-loops as explicit edges.
     """
 
     def __init__(
@@ -85,6 +88,7 @@ class DenseGATv2Conv(nn.Module):
         share_weights: bool = False,
         residual: bool = False,
         graph: str = "star",
+        robot_self_loop: bool = True,
     ) -> None:
         super().__init__()
         if in_channels < 1 or out_channels < 1 or heads < 1:
@@ -104,6 +108,7 @@ class DenseGATv2Conv(nn.Module):
         self.share_weights = share_weights
         self.residual = residual
         self.graph = graph
+        self.robot_self_loop = robot_self_loop
         hc = heads * out_channels
         self.out_dim = hc if concat else out_channels
 
@@ -229,6 +234,30 @@ class DenseGATv2Conv(nn.Module):
         crowd = self._self_only(x_l[:, 1:], bias if res is None else res[:, 1:])
         return torch.cat((robot.unsqueeze(1), crowd), dim=1)
 
+    @torch.no_grad()
+    def robot_attention(self, x: torch.Tensor, padding_mask: torch.Tensor | None = None) -> torch.Tensor:
+        """
+        The robot node's attention coefficients over its incoming edges (a diagnostic; no dropout, no gradient).
+
+        :param x: Node features ``(batch, n_nodes, in_channels)``, node 0 the robot.
+        :param padding_mask: As in :meth:`forward`.
+        :return: ``(batch, n_nodes, heads)``: column 0 the robot's self-loop (0 without one), then the pedestrians;
+            0 on padding.
+        """
+        p = self._parameters
+        if padding_mask is not None and padding_mask.dtype == torch.bool:
+            padding_mask = self.score_bias(padding_mask, p["att"].dtype)  # type: ignore[union-attr]
+        batch, n_nodes = x.shape[0], x.shape[1]
+        heads, ch = self.heads, self.out_channels
+        x_l = _affine(x, p["weight_l"], p["bias_l"]).view(batch, n_nodes, heads, ch)  # type: ignore[arg-type]
+        w_r, b_r = (p["weight_l"], p["bias_l"]) if p["weight_r"] is None else (p["weight_r"], p["bias_r"])
+        x_r0 = _affine(x[:, 0], w_r, b_r).view(batch, 1, heads, ch)  # type: ignore[arg-type]
+        if not self.robot_self_loop:
+            x_l = x_l[:, 1:]
+        e = (F.leaky_relu(x_l + x_r0, self.negative_slope) * p["att"]).sum(-1)  # type: ignore[operator]
+        alpha = self._robot_softmax(e, padding_mask)
+        return alpha if self.robot_self_loop else torch.constant_pad_nd(alpha, (0, 0, 1, 0), 0.0)
+
     def fast_path_ok(self) -> bool:
         """Whether :meth:`robot_fast` applies: one head, ``W_l != W_r``, biases, no residual, no active dropout."""
         return self._fast and not (self.training and self.dropout > 0.0)
@@ -249,11 +278,25 @@ class DenseGATv2Conv(nn.Module):
         p = self._parameters
         x_l = torch.addmm(p["bias_l"], x, p["weight_l"]).view(-1, n_nodes, self.out_channels)  # type: ignore[arg-type]
         x_r0 = torch.addmm(p["bias_r"], x[::n_nodes], p["weight_r"]).unsqueeze(1)  # type: ignore[arg-type]
+        if not self.robot_self_loop:
+            x_l = x_l[:, 1:]  # the robot's sources: the pedestrians only
         e = (F.leaky_relu(x_l + x_r0, self.negative_slope) * p["att"]).sum(-1)  # type: ignore[operator]  # (B, N)
-        if score_bias is not None:
-            e = e + score_bias
-        alpha = torch.softmax(e, dim=1).unsqueeze(1)  # (B, 1, N)
+        alpha = self._robot_softmax(e, score_bias).unsqueeze(1)  # (B, 1, N)
         return torch.baddbmm(p["bias"], alpha, x_l).view(-1, self.out_channels)  # type: ignore[arg-type]
+
+    def _robot_softmax(self, e: torch.Tensor, score_bias: torch.Tensor | None) -> torch.Tensor:
+        """
+        Softmax over the robot's sources of its scores ``e`` ``(B, S[, H])``: all nodes, or the pedestrians only
+        without the robot's self-loop; then a robot with no real source gets all-zero coefficients.
+        """
+        if score_bias is not None:
+            bias = score_bias if self.robot_self_loop else score_bias[:, 1:]
+            e = e + (bias if e.dim() == 2 else bias.unsqueeze(-1))
+        alpha = torch.softmax(e, dim=1)
+        if not self.robot_self_loop and score_bias is not None:
+            has_crowd = (score_bias[:, 1:] == 0).any(1).to(alpha.dtype)  # (B,)
+            alpha = alpha * (has_crowd[:, None] if alpha.dim() == 2 else has_crowd[:, None, None])
+        return alpha
 
     def _robot(
         self, x_l: torch.Tensor, x_r0: torch.Tensor, add: torch.Tensor | None, score_bias: torch.Tensor | None
@@ -267,12 +310,12 @@ class DenseGATv2Conv(nn.Module):
         :param score_bias: Additive score mask ``(B, N)`` (0 real, very negative for padding), or None.
         """
         heads = self.heads
+        if not self.robot_self_loop:
+            x_l = x_l[:, 1:]  # the robot's sources: the pedestrians only
         if heads == 1:
             s = F.leaky_relu(x_l + x_r0, self.negative_slope)
             e = (s * self.att).sum(-1)  # (B, N); two autograd nodes, one fewer than a matrix-vector product
-            if score_bias is not None:
-                e = e + score_bias
-            alpha = torch.softmax(e, dim=1)
+            alpha = self._robot_softmax(e, score_bias)
             if self.training and self.dropout > 0.0:
                 alpha = F.dropout(alpha, self.dropout, training=True)
             alpha = alpha.unsqueeze(1)  # (B, 1, N)
@@ -282,9 +325,7 @@ class DenseGATv2Conv(nn.Module):
         x_l4 = x_l.view(batch, n_nodes, heads, ch)
         s = F.leaky_relu(x_l4 + x_r0.view(batch, 1, heads, ch), self.negative_slope)
         e = (s * self.att).sum(-1)  # (B, N, H)
-        if score_bias is not None:
-            e = e + score_bias.unsqueeze(-1)
-        alpha = torch.softmax(e, dim=1)
+        alpha = self._robot_softmax(e, score_bias)
         if self.training and self.dropout > 0.0:
             alpha = F.dropout(alpha, self.dropout, training=True)
         agg = (alpha.unsqueeze(-1) * x_l4).sum(1)  # (B, H, C)
@@ -317,7 +358,18 @@ class DenseGATv2Conv(nn.Module):
         e = (s * self.att).sum(-1)  # (B, T, S, H)
         if score_bias is not None:
             e = e + score_bias[:, None, :, None]
+        if not self.robot_self_loop:  # drop the robot's self-loop edge (0 -> 0)
+            no_self = torch.zeros(n_nodes, n_nodes, dtype=e.dtype, device=e.device)
+            no_self[0, 0] = torch.finfo(e.dtype).min
+            e = e + no_self[None, :, :, None]
         alpha = torch.softmax(e, dim=2)
+        if not self.robot_self_loop:  # a robot without real pedestrians receives nothing
+            real = torch.ones(batch, n_nodes - 1, dtype=torch.bool, device=e.device)
+            if score_bias is not None:
+                real = score_bias[:, 1:] == 0
+            keep = torch.ones(batch, n_nodes, 1, 1, dtype=alpha.dtype, device=e.device)
+            keep[:, 0, 0, 0] = real.any(1).to(alpha.dtype)
+            alpha = alpha * keep
         if self.dropout > 0.0 and self.training:
             alpha = F.dropout(alpha, self.dropout, training=True)
         agg = torch.einsum("btsh,bshc->bthc", alpha, x_l4)
@@ -330,5 +382,5 @@ class DenseGATv2Conv(nn.Module):
         return (
             f"{self.in_channels}, {self.out_channels}, heads={self.heads}, concat={self.concat}, graph={self.graph!r}, "
             f"share_weights={self.share_weights}, residual={self.residual}, bias={self.bias is not None}, "
-            f"dropout={self.dropout}"
+            f"dropout={self.dropout}, robot_self_loop={self.robot_self_loop}"
         )

@@ -55,6 +55,8 @@ class IRRLPolicy(BasePolicy):
     :param optimizer_class: optimizer class (Adam)
     :param optimizer_kwargs: optimizer keyword arguments, merged over the default ``betas=(0, 0.999)`` and
         ``fused=True`` (when the optimizer is Adam and the device supports it)
+    :param critic_lookahead: seconds of the critic's one-step lookahead (``QCritic(lookahead_dt=...)``: the
+        crowd is encoded as it would be after executing the action; not in the paper), or None
     """
 
     actor: SquashedGaussianActor
@@ -77,6 +79,7 @@ class IRRLPolicy(BasePolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        critic_lookahead: float | None = None,
     ):
         if not isinstance(action_space, spaces.Box):
             raise ValueError(f"IRRL needs a continuous (Box) action space, got {action_space}")
@@ -102,6 +105,7 @@ class IRRLPolicy(BasePolicy):
         self.log_std_max = log_std_max
         self.penultimate_normalization = penultimate_normalization
         self.base_action_key = base_action_key
+        self.critic_lookahead = critic_lookahead
         self.actor_arch = actor_arch
         self.critic_arch = critic_arch
         self._build(lr_schedule)
@@ -139,6 +143,7 @@ class IRRLPolicy(BasePolicy):
             base_action_key=self.base_action_key,
             penultimate_normalization=self.penultimate_normalization,
             normalize_images=self.normalize_images,
+            lookahead_dt=self.critic_lookahead,
         )
         self.actor.optimizer = self._make_optimizer(list(self.actor.parameters()), lr_schedule(1))
         self.critic.optimizer = self._make_optimizer(list(self.critic.parameters()), lr_schedule(1))
@@ -154,6 +159,7 @@ class IRRLPolicy(BasePolicy):
                 "log_std_max": self.log_std_max,
                 "penultimate_normalization": self.penultimate_normalization,
                 "base_action_key": self.base_action_key,
+                "critic_lookahead": self.critic_lookahead,
                 "lr_schedule": self._dummy_schedule,
                 "optimizer_class": self.optimizer_class,
                 "optimizer_kwargs": self.optimizer_kwargs,
@@ -206,6 +212,7 @@ class MultiInputPolicy(IRRLPolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        critic_lookahead: float | None = None,
     ):
         super().__init__(
             observation_space,
@@ -223,6 +230,7 @@ class MultiInputPolicy(IRRLPolicy):
             normalize_images=normalize_images,
             optimizer_class=optimizer_class,
             optimizer_kwargs=optimizer_kwargs,
+            critic_lookahead=critic_lookahead,
         )
 
 
@@ -260,6 +268,7 @@ class GNNPolicy(IRRLPolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        critic_lookahead: float | None = None,
     ):
         if base_action_key is None:
             raise ValueError("GNNPolicy is the residual policy: base_action_key cannot be None (use MultiInputPolicy)")
@@ -285,4 +294,5 @@ class GNNPolicy(IRRLPolicy):
             normalize_images=normalize_images,
             optimizer_class=optimizer_class,
             optimizer_kwargs=optimizer_kwargs,
+            critic_lookahead=critic_lookahead,
         )
