@@ -143,6 +143,7 @@ def reference_gradients(
     terminated: bool,
     sigma: float,
     target_entropy: float,
+    residual_penalty: float = 0.0,
 ) -> tuple[dict[str, th.Tensor], dict[str, th.Tensor], float, np.ndarray]:
     """Algorithm 1 of the paper for one transition, in float64, written independently of the package."""
     actor_p = {k: v.detach().double().requires_grad_(True) for k, v in actor_p.items()}
@@ -162,7 +163,7 @@ def reference_gradients(
     mask = 0.0 if terminated else 1.0
     delta = reward + GAMMA * mask * bootstrap - ref_critic(critic_p, s, action.detach())
     critic_loss = (delta / sigma) ** 2
-    actor_loss = alpha * log_prob - ref_critic(critic_p, s, action)
+    actor_loss = alpha * log_prob - ref_critic(critic_p, s, action) + residual_penalty * (action**2).sum()
     critic_grads = th.autograd.grad(critic_loss, list(critic_p.values()))
     actor_grads = th.autograd.grad(actor_loss, list(actor_p.values()))
     # d/d(log alpha) of alpha * (-log pi - H) with the bracket detached
@@ -180,10 +181,20 @@ def _params(module: th.nn.Module) -> dict[str, th.Tensor]:
 
 
 @pytest.mark.parametrize(
-    "case, n_before",
-    [("continuing", 0), ("terminated", 0), ("truncated", 0), ("continuing", 7), ("terminated", 8), ("truncated", 6)],
+    "case, n_before, residual_penalty",
+    [
+        ("continuing", 0, 0.0),
+        ("terminated", 0, 0.0),
+        ("truncated", 0, 0.0),
+        ("continuing", 7, 0.0),
+        ("terminated", 8, 0.0),
+        ("truncated", 6, 0.0),
+        # the optional L2 pull of the residual toward the base (not in the paper): lambda * ||a||^2 in the actor loss
+        ("continuing", 7, 0.7),
+        ("terminated", 0, 0.7),
+    ],
 )
-def test_one_update_matches_the_paper_equations(case: str, n_before: int) -> None:
+def test_one_update_matches_the_paper_equations(case: str, n_before: int, residual_penalty: float) -> None:
     # episodes of 3 steps ending by termination, or by truncation (time limit), or neither (long episodes)
     env = {
         "continuing": lambda: toy(max_steps=100, terminate_after=3 if n_before else None),
@@ -197,6 +208,7 @@ def test_one_update_matches_the_paper_equations(case: str, n_before: int) -> Non
         gamma=GAMMA,
         ent_coef="auto_0.3",
         seed=4,
+        residual_penalty=residual_penalty,
         policy_kwargs={"net_arch": [8, 6], "optimizer_class": th.optim.SGD, "log_std_init": -0.5},
         **SGD_RATES,  # type: ignore[arg-type]
     )
@@ -233,8 +245,16 @@ def test_one_update_matches_the_paper_equations(case: str, n_before: int) -> Non
         terminated=case == "terminated",
         sigma=sigma,
         target_entropy=-2.0,
+        residual_penalty=residual_penalty,
     )
     np.testing.assert_allclose(buffer.actions[0, 0], action[0], rtol=1e-5, atol=1e-6)  # the executed sample
+    if residual_penalty:  # the penalty's share of the actor step is far above the tolerance below
+        without, *_ = reference_gradients(
+            actor_before, critic_before, log_alpha_before, buffer.observations[0, 0], buffer.next_observations[0, 0],
+            noise, next_noise, float(buffer.rewards[0, 0]), terminated=case == "terminated", sigma=sigma,
+            target_entropy=-2.0,
+        )  # fmt: skip
+        assert (actor_g["mu.weight"] - without["mu.weight"]).abs().max().item() > 1e-3
     for name, grad in actor_g.items():
         step = (actor_before[name] - dict(model.actor.named_parameters())[name].detach()) / SGD_RATES["actor_learning_rate"]
         np.testing.assert_allclose(step.numpy(), grad.numpy(), rtol=2e-4, atol=2e-5, err_msg=f"actor {name}")
@@ -422,6 +442,12 @@ def test_critic_burn_in_freezes_actor_and_temperature_only() -> None:
 
 
 # ------------------------------------------------------------------------------------------------ API
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), float("inf")])
+def test_rejects_a_bad_residual_penalty(bad: float) -> None:
+    with pytest.raises(ValueError, match="residual_penalty"):
+        IRRL("MlpPolicy", toy(), residual_penalty=bad)
+
+
 def test_rejects_several_envs() -> None:
     with pytest.raises(ValueError, match=r"multiple envs|single"):
         IRRL("MlpPolicy", make_vec_env(lambda: toy(), n_envs=2))

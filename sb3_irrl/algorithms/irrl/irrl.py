@@ -103,6 +103,10 @@ class IRRL(OffPolicyAlgorithm):
     :param critic_burn_in: number of first updates that train only the critic (actor and temperature frozen,
         so the residual stays at its zero start while ``Q`` learns the base's values): the burn-in of residual
         policy learning (Silver et al. 2018), not in the IRRL paper; 0 disables it
+    :param residual_penalty: ``lambda`` of an L2 penalty ``lambda * ||a||^2`` on the executed ``[-1, 1]`` action
+        added to the actor loss (the residual with ``GNNPolicy``, the whole action otherwise): a pull toward the
+        base controller that outweighs a critic's action gradient where it is only noise, so the residual does
+        not random-walk; not in the IRRL paper; 0 (default) disables it
     :param td_min_variance: lower bound of ``sigma_delta^2`` (numerical guard of
         :class:`~sb3_irrl.common.td_scaling.ScaleTDError`)
     :param flush_denormal: call ``torch.set_flush_denormal(True)`` when ``learn()`` starts (process-wide; avoids
@@ -136,6 +140,7 @@ class IRRL(OffPolicyAlgorithm):
         ent_coef: str | float = "auto_0.1",
         target_entropy: str | float = "auto",
         critic_burn_in: int = 0,
+        residual_penalty: float = 0.0,
         td_min_variance: float = 1e-8,
         flush_denormal: bool = True,
         stats_window_size: int = 100,
@@ -182,6 +187,9 @@ class IRRL(OffPolicyAlgorithm):
         if critic_burn_in < 0:
             raise ValueError(f"critic_burn_in must be >= 0, got {critic_burn_in}")
         self.critic_burn_in = int(critic_burn_in)
+        if not (np.isfinite(residual_penalty) and residual_penalty >= 0.0):
+            raise ValueError(f"residual_penalty must be a finite number >= 0, got {residual_penalty}")
+        self.residual_penalty = float(residual_penalty)
         self.td_min_variance = td_min_variance
         self.flush_denormal = flush_denormal
         self.log_ent_coef: th.Tensor | None = None
@@ -404,6 +412,7 @@ class IRRL(OffPolicyAlgorithm):
         delta = target - q_float
         critic_loss = (delta / sigma) ** 2
         actor_loss = ent_coef * log_prob_float - q_float
+        penalty = self.residual_penalty
 
         # One backward pass through the critic gives dQ/dphi and dQ/da. The critic loss (delta / sigma)^2 has
         # dL/dphi = -2 delta / sigma^2 * dQ/dphi (target without gradient); the actor loss alpha log pi - Q(s, a)
@@ -420,6 +429,10 @@ class IRRL(OffPolicyAlgorithm):
             ]
         th._foreach_mul_(critic_grads, -2.0 * delta / (sigma * sigma))  # type: ignore[arg-type]
         surrogate = ent_coef * log_prob.sum() - (actions * dq_da).sum()
+        if penalty > 0.0:
+            squared = (actions * actions).sum()
+            surrogate = surrogate + penalty * squared
+            actor_loss += penalty * float(squared.detach().item())
         actor_grads = th.autograd.grad(surrogate, self._actor_params, allow_unused=True)
         if any(g is None for g in actor_grads):
             actor_grads = tuple(
