@@ -381,11 +381,12 @@ def _assert_same_state(a: dict[str, Any], b: dict[str, Any]) -> None:
             assert a[key] == b[key], key
 
 
-def test_save_load_continues_exactly(tmp_path: Path) -> None:
+@pytest.mark.parametrize("noise_correlation", [0.0, 0.8])
+def test_save_load_continues_exactly(tmp_path: Path, noise_correlation: float) -> None:
     def make() -> gym.Env:
         return toy(max_steps=12, terminate_prob=0.15)
 
-    kwargs = {"seed": 3, "policy_kwargs": {"net_arch": [16, 16]}}
+    kwargs = {"seed": 3, "noise_correlation": noise_correlation, "policy_kwargs": {"net_arch": [16, 16]}}
     model = IRRL("MlpPolicy", make(), **kwargs)  # type: ignore[arg-type]
     model.learn(300)
     assert model.td_scaler.return_sq.count > 1 and model.td_scaler.sigma != 1.0
@@ -402,6 +403,57 @@ def test_save_load_continues_exactly(tmp_path: Path) -> None:
     # and the state did move: the continuation is not trivially equal
     fresh = IRRL("MlpPolicy", make(), **kwargs)  # type: ignore[arg-type]
     assert not th.equal(after["policy.actor.mu.weight"], _state(fresh)["policy.actor.mu.weight"])
+
+
+class NoiseRecorder(BaseCallback):
+    """Per step: the exploration noise, whether it reproduces the executed action, and episode ends."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.noises: list[np.ndarray] = []
+        self.max_action_error = 0.0
+        self.dones: list[bool] = []
+
+    def _on_step(self) -> bool:
+        model = self.model
+        assert isinstance(model, IRRL) and model._pending is not None and model.exploration_noise is not None
+        obs, actions, _ = model._pending  # the actor has not been updated yet: its parameters chose the action
+        with th.no_grad():
+            mean, log_std = model.actor.dist_params(obs)
+            rebuilt = th.tanh(mean + log_std.exp() * model.exploration_noise)
+        self.max_action_error = max(self.max_action_error, float((rebuilt - actions.detach()).abs().max()))
+        self.noises.append(model.exploration_noise.numpy().ravel().copy())
+        self.dones.append(bool(self.locals["dones"][0]))
+        return True
+
+
+def test_correlated_exploration_noise_is_ar1_with_unit_variance_and_resets_at_episode_starts(tmp_path: Path) -> None:
+    rho = 0.9
+    model = IRRL("MlpPolicy", toy(max_steps=50), seed=2, noise_correlation=rho, policy_kwargs={"net_arch": [8, 8]})
+    recorder = NoiseRecorder()
+    model.learn(6000, callback=recorder)
+    assert recorder.max_action_error < 1e-5  # the executed action is the sample with this noise
+    noises, dones = np.array(recorder.noises), np.array(recorder.dones)
+    within = ~dones[:-1]  # consecutive steps of one episode
+    lag1 = np.mean(noises[1:][within] * noises[:-1][within]) / np.mean(noises**2)
+    assert abs(lag1 - rho) < 0.03, lag1
+    assert abs(noises.std() - 1.0) < 0.08  # marginal N(0, 1): the policy's distribution is unchanged
+    # across an episode boundary the noise starts afresh (no correlation with the last episode's)
+    across = np.mean(noises[1:][~within] * noises[:-1][~within]) / np.mean(noises**2)
+    assert abs(across) < 0.25, across
+    assert model.exploration_noise is None  # the last step ended an episode (6000 = 120 episodes of 50)
+    # mid-episode noise is learner state: it survives save/load
+    model.learn(7, reset_num_timesteps=False)
+    assert model.exploration_noise is not None
+    model.save(tmp_path / "m.zip")
+    loaded = IRRL.load(tmp_path / "m.zip", env=toy(max_steps=50))
+    assert loaded.noise_correlation == rho and th.equal(loaded.exploration_noise, model.exploration_noise)
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.0, float("nan")])
+def test_rejects_a_bad_noise_correlation(bad: float) -> None:
+    with pytest.raises(ValueError, match="noise_correlation"):
+        IRRL("MlpPolicy", toy(), noise_correlation=bad)
 
 
 def test_load_restores_td_statistics_that_change_the_update(tmp_path: Path) -> None:
@@ -655,17 +707,19 @@ def test_update_from_a_hand_written_transition_uses_the_executed_action() -> Non
 # ------------------------------------------------------------------------------------------------ learning
 @pytest.mark.slow
 def test_learns_pendulum() -> None:
-    """IRRL with MlpPolicy on Pendulum-v1 (observations and rewards normalised), 20k steps, fixed seed."""
+    """IRRL with MlpPolicy on Pendulum-v1 (observations and rewards normalised), 30k steps, fixed seed."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     env = VecNormalize(make_vec_env("Pendulum-v1", n_envs=1, seed=0), norm_obs=True, norm_reward=True)
     model = IRRL("MlpPolicy", env, seed=0)
-    model.learn(20_000)
+    model.learn(30_000)
     returns = env.venv.envs[0].get_episode_rewards()  # type: ignore[attr-defined]
-    assert len(returns) == 100
+    assert len(returns) == 150
     first, last = float(np.mean(returns[:10])), float(np.mean(returns[-10:]))
-    # measured (torch 2.13 CPU, seed 0): first 10 episodes -1134, last 10 -381; random actions score about -1200
-    assert last > -700.0, (first, last)
+    # Measured (torch 2.13 CPU): seed 0 first 10 episodes -1166, last 10 -202 (seed 1: -1010, -354); random actions
+    # score about -1200. The float path differs between CPUs and learning amplifies it: at 20k steps one machine
+    # gave -381 and another -716 for seed 0, so the budget leaves room for the swing-up to finish.
+    assert last > -600.0, (first, last)
     assert last > first + 300.0, (first, last)
 
 

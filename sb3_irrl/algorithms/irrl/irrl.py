@@ -1,5 +1,6 @@
 """Incremental Residual Reinforcement Learning (IRRL) as a Stable-Baselines3 algorithm."""
 
+import math
 import signal
 import threading
 from collections.abc import Callable
@@ -107,6 +108,12 @@ class IRRL(OffPolicyAlgorithm):
         added to the actor loss (the residual with ``GNNPolicy``, the whole action otherwise): a pull toward the
         base controller that outweighs a critic's action gradient where it is only noise, so the residual does
         not random-walk; not in the IRRL paper; 0 (default) disables it
+    :param noise_correlation: ``rho`` of temporally correlated exploration: the standard normal noise of the
+        reparameterised sample follows ``eps_t = rho * eps_{t-1} + sqrt(1 - rho^2) * xi_t`` within an episode
+        (``eps_0 = xi_0``), so each step's action still has the policy's distribution and log-probability, but
+        deviations last about ``1 / (1 - rho)`` steps (colored-noise exploration, Eberhard et al. 2023; the
+        Ornstein-Uhlenbeck noise of DDPG, Lillicrap et al. 2016); not in the IRRL paper; 0 (default) is the
+        paper's independent noise
     :param td_min_variance: lower bound of ``sigma_delta^2`` (numerical guard of
         :class:`~sb3_irrl.common.td_scaling.ScaleTDError`)
     :param flush_denormal: call ``torch.set_flush_denormal(True)`` when ``learn()`` starts (process-wide; avoids
@@ -141,6 +148,7 @@ class IRRL(OffPolicyAlgorithm):
         target_entropy: str | float = "auto",
         critic_burn_in: int = 0,
         residual_penalty: float = 0.0,
+        noise_correlation: float = 0.0,
         td_min_variance: float = 1e-8,
         flush_denormal: bool = True,
         stats_window_size: int = 100,
@@ -190,6 +198,11 @@ class IRRL(OffPolicyAlgorithm):
         if not (np.isfinite(residual_penalty) and residual_penalty >= 0.0):
             raise ValueError(f"residual_penalty must be a finite number >= 0, got {residual_penalty}")
         self.residual_penalty = float(residual_penalty)
+        if not 0.0 <= noise_correlation < 1.0:
+            raise ValueError(f"noise_correlation must be in [0, 1), got {noise_correlation}")
+        self.noise_correlation = float(noise_correlation)
+        # the AR(1) exploration noise of the current episode (learner state: saved, None at episode starts)
+        self.exploration_noise: th.Tensor | None = None
         self.td_min_variance = td_min_variance
         self.flush_denormal = flush_denormal
         self.log_ent_coef: th.Tensor | None = None
@@ -307,8 +320,15 @@ class IRRL(OffPolicyAlgorithm):
         assert self._last_obs is not None, "self._last_obs was not set"
         _check_finite(self._last_obs, "observation")  # type: ignore[arg-type]
         obs = self._obs_to_tensor(self._last_obs)  # type: ignore[arg-type]
+        noise = None
+        if self.noise_correlation > 0.0:
+            fresh = th.randn((1, self.action_space.shape[0]), device=self.device)  # type: ignore[index]
+            previous = self.exploration_noise
+            rho = self.noise_correlation
+            noise = fresh if previous is None else rho * previous + math.sqrt(1.0 - rho * rho) * fresh
+            self.exploration_noise = noise
         with th.enable_grad():
-            actions, log_prob = self.actor.sample(obs)
+            actions, log_prob = self.actor.sample(obs, noise)
         self._pending = (obs, actions, log_prob)
         buffer_action = actions.detach().cpu().numpy()
         action = self.policy.unscale_action(buffer_action)
@@ -393,6 +413,7 @@ class IRRL(OffPolicyAlgorithm):
             sigma = self.td_scaler.update(reward, self.gamma, None)
         if done:
             self.episode_return = 0.0
+            self.exploration_noise = None
 
         actor_step, critic_step, alpha_step = self._optimizer_steppers()
         progress = self._current_progress_remaining
@@ -489,6 +510,7 @@ class IRRL(OffPolicyAlgorithm):
     ) -> tuple[int, BaseCallback]:
         if reset_num_timesteps or self._last_obs is None:
             self.episode_return = 0.0  # the environment is reset: a new episode starts
+            self.exploration_noise = None
         self._pending = None
         total_timesteps, callback = super()._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
