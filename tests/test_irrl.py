@@ -450,6 +450,23 @@ def test_correlated_exploration_noise_is_ar1_with_unit_variance_and_resets_at_ep
     assert loaded.noise_correlation == rho and th.equal(loaded.exploration_noise, model.exploration_noise)
 
 
+def test_progress_bar_counts_every_step(monkeypatch: pytest.MonkeyPatch) -> None:
+    import stable_baselines3.common.base_class as base_class
+    from stable_baselines3.common.callbacks import ProgressBarCallback
+
+    bars: list[ProgressBarCallback] = []
+
+    class RecordedBar(ProgressBarCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            bars.append(self)
+
+    monkeypatch.setattr(base_class, "ProgressBarCallback", RecordedBar)
+    model = IRRL("MlpPolicy", toy(), seed=0, policy_kwargs={"net_arch": [8, 8]})
+    model.learn(40, progress_bar=True)
+    assert len(bars) == 1 and bars[0].pbar.n == 40 and model.num_timesteps == 40
+
+
 @pytest.mark.parametrize("bad", [-0.1, 1.0, float("nan")])
 def test_rejects_a_bad_noise_correlation(bad: float) -> None:
     with pytest.raises(ValueError, match="noise_correlation"):
