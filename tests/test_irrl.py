@@ -620,9 +620,8 @@ def _crowd_env(seed_policy: str = "sfm") -> gym.Env:
 
 def test_gnn_policy_inputs_and_learning_smoke(tmp_path: Path) -> None:
     env = _crowd_env()
-    model = IRRL(
-        "GNNPolicy", env, seed=0, policy_kwargs={"net_arch": [32, 32], "features_extractor_kwargs": {"hidden_dim": 16}}
-    )
+    small = {"net_arch": [32, 32], "features_extractor_kwargs": {"hidden_dim": 16}, "clip_critic_action": True}
+    model = IRRL("GNNPolicy", env, seed=0, policy_kwargs=small)
     actor, critic = model.actor, model.critic
     assert actor.base_action_key == "base_action" and critic.base_action_key == "base_action"
     assert critic.v_pref == float(env.observation_space["base_action"].high[0])  # type: ignore[index]

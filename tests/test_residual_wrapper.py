@@ -72,7 +72,7 @@ class ConstantPolicy:
 
 def test_spaces_and_default_residual_scale():
     env = ResidualActionWrapper(StandInEnv(v_pref=0.7), ConstantPolicy([0.1, 0.2]))
-    assert env.action_space == spaces.Box(-0.7, 0.7, (2,), np.float32)
+    assert env.action_space == spaces.Box(-0.21, 0.21, (2,), np.float32)  # 0.3 v_pref
     assert env.observation_space["base_action"] == spaces.Box(-0.7, 0.7, (2,), np.float32)
     assert env.observation_space["base_action"].high[0] == pytest.approx(0.7)
     assert set(env.observation_space.spaces) == {"robot", "humans", "mask", "base_action"}

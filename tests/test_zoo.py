@@ -100,16 +100,20 @@ def test_every_config_builds_a_model_that_starts_at_the_base(algo, human_policy)
 
 
 def test_irrl_values_per_pedestrian_model():
-    for human_policy, (log_std_init, log_std_max) in {"sfm": (-1.5, -1.0), "orca": (-3.0, -2.0)}.items():
+    """One setting for both pedestrian models, and it is IRRL's own GNNPolicy default (written out)."""
+    from stable_baselines3.common.utils import LinearSchedule
+
+    from sb3_irrl.algorithms.irrl.defaults import CROWD_DEFAULTS
+
+    for human_policy in ("sfm", "orca"):
         kwargs = load_hyperparams("irrl", human_policy).model_kwargs()
         assert kwargs["learning_rate"] == pytest.approx(1e-3)
-        assert kwargs["actor_learning_rate"] == pytest.approx(3e-4)
-        assert kwargs["ent_coef"] == "auto_0.01"
-        assert kwargs["policy_kwargs"] == {
-            "log_std_init": log_std_init,
-            "log_std_max": log_std_max,
-            "optimizer_kwargs": {"betas": (0.9, 0.999)},
-        }
+        for key in ("ent_coef", "noise_correlation", "actor_averaging", "policy_kwargs"):
+            assert kwargs[key] == CROWD_DEFAULTS[key], key
+        # the actor's decaying rate is left to IRRL's default (rl-zoo3 cannot express it for this key)
+        assert "actor_learning_rate" not in kwargs
+        schedule = CROWD_DEFAULTS["actor_learning_rate"]
+        assert isinstance(schedule, LinearSchedule) and schedule(1.0) == pytest.approx(3e-4) and schedule(0.0) == 0.0
     td3 = load_hyperparams("td3", "sfm").model_kwargs()
     assert isinstance(td3["action_noise"], NormalActionNoise)
     # model_kwargs() is a fresh copy: SB3 extends the policy_kwargs dict it is given
@@ -304,7 +308,9 @@ def test_zoo_train_enjoy_and_plots_irrl_console_script(tmp_path):
     script = Path(sys.executable).with_name("sb3-irrl-zoo")
     train = [str(script), "train", *common, "-n", "300", "--seed", "0", "--eval-freq", "100", "--eval-episodes", "2"]
     environ = {**os.environ, "MPLBACKEND": "Agg"}
-    result = subprocess.run([*train, "-params", TINY], capture_output=True, text=True, env=environ, timeout=300)
+    # a faster weight average than the default 1e-4, so that 300 steps move the deployed (averaged) actor
+    params = [TINY, "actor_averaging:0.05"]
+    result = subprocess.run([*train, "-params", *params], capture_output=True, text=True, env=environ, timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
     run_dir = logs / "irrl" / f"{ENV_SFM.replace('/', '-')}_1"
     _check_run(run_dir, "irrl", 300)

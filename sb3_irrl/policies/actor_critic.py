@@ -28,6 +28,8 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs
 from torch import nn
 
+from sb3_irrl.common.normalization import InputNormalizer
+
 __all__ = [
     "QCritic",
     "SquashedGaussianActor",
@@ -36,6 +38,8 @@ __all__ = [
     "squashed_gaussian_log_prob",
 ]
 
+#: the ways :class:`SquashedGaussianActor` keeps its log-std within bounds
+LOG_STD_BOUNDS = ("clamp", "tanh")
 _LOG2 = math.log(2.0)
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 #: Smallest L2 norm used by the penultimate normalization (AVG uses none; only hit by an all-zero feature).
@@ -132,15 +136,20 @@ class SquashedGaussianActor(BaseModel):
     :param activation_fn: activation after each hidden layer
     :param base_action_key: observation key of the base action to concatenate to the features (residual
         framework), or ``None``
-    :param log_std_init: initial bias of the log-std head
-    :param log_std_min: lower clamp of the log-std
-    :param log_std_max: upper clamp of the log-std
+    :param log_std_init: initial log-std (the bias of the log-std head gives it)
+    :param log_std_min: lower bound of the log-std
+    :param log_std_max: upper bound of the log-std
     :param penultimate_normalization: divide the last hidden features by their L2 norm
     :param normalize_images: SB3 image normalization flag
+    :param log_std_bound: how the log-std is kept in ``[log_std_min, log_std_max]``: ``"clamp"`` (a hard clamp,
+        which passes no gradient outside the bounds) or ``"tanh"`` (``min + (max - min) (tanh(x) + 1) / 2``, a soft
+        bound with gradient everywhere, as SB3's gSDE and many SAC implementations do)
     """
 
     action_space: spaces.Box
     features_extractor: BaseFeaturesExtractor
+    #: online input normalization shared with the critic (set by the policy), or None
+    obs_normalizer: InputNormalizer | None
 
     def __init__(
         self,
@@ -156,12 +165,22 @@ class SquashedGaussianActor(BaseModel):
         log_std_max: float = 2.0,
         penultimate_normalization: bool = True,
         normalize_images: bool = True,
+        log_std_bound: str = "clamp",
     ):
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
         if not log_std_min < log_std_max:
             raise ValueError(f"log_std_min ({log_std_min}) must be < log_std_max ({log_std_max})")
+        if log_std_bound not in LOG_STD_BOUNDS:
+            raise ValueError(f"log_std_bound must be one of {LOG_STD_BOUNDS}, got {log_std_bound!r}")
+        if log_std_bound == "tanh" and not log_std_min < log_std_init < log_std_max:
+            raise ValueError(
+                f"with log_std_bound='tanh' log_std_init ({log_std_init}) must lie strictly between log_std_min "
+                f"({log_std_min}) and log_std_max ({log_std_max})"
+            )
+        self.log_std_bound = log_std_bound
+        self.obs_normalizer = None
         action_dim = get_action_dim(action_space)
         extra = _check_base_action_key(observation_space, base_action_key, action_dim)
         self.net_arch = list(net_arch)
@@ -178,7 +197,10 @@ class SquashedGaussianActor(BaseModel):
         self.log_std = nn.Linear(last_dim, action_dim)
         self.latent_pi.apply(_orthogonal_init)
         _orthogonal_init(self.log_std)
-        nn.init.constant_(self.log_std.bias, self.log_std_init)
+        bias = self.log_std_init
+        if log_std_bound == "tanh":  # the pre-activation whose soft-bounded value is log_std_init
+            bias = math.atanh(2.0 * (log_std_init - log_std_min) / (log_std_max - log_std_min) - 1.0)
+        nn.init.constant_(self.log_std.bias, bias)
         # Zero mean head: the untrained deterministic action is exactly 0 (the residual starts as "do nothing").
         nn.init.zeros_(self.mu.weight)
         nn.init.zeros_(self.mu.bias)
@@ -196,23 +218,35 @@ class SquashedGaussianActor(BaseModel):
                 "log_std_min": self.log_std_min,
                 "log_std_max": self.log_std_max,
                 "penultimate_normalization": self.penultimate_normalization,
+                "log_std_bound": self.log_std_bound,
             }
         )
         return data
 
+    def bounded_log_std(self, raw: th.Tensor) -> th.Tensor:
+        """
+        :param raw: the log-std head's output
+        :return: the log-std, kept in ``[log_std_min, log_std_max]`` by ``log_std_bound``
+        """
+        if self.log_std_bound == "tanh":
+            half_range = 0.5 * (self.log_std_max - self.log_std_min)
+            return th.tanh(raw).add(1.0).mul(half_range).add(self.log_std_min)
+        return raw.clamp(self.log_std_min, self.log_std_max)
+
     def dist_params(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """
         :param obs: (batched) observation tensor(s)
-        :return: pre-tanh mean and clamped log-std, each ``(batch, action_dim)``
+        :return: pre-tanh mean and bounded log-std, each ``(batch, action_dim)``
         """
-        features = self.extract_features(obs, self.features_extractor)
+        encoder_obs = obs if self.obs_normalizer is None else self.obs_normalizer(obs)
+        features = self.extract_features(encoder_obs, self.features_extractor)
         if self.base_action_key is not None:
             assert isinstance(obs, dict)
             features = th.cat((features, obs[self.base_action_key]), dim=-1)
         latent = self.latent_pi(features)
         if self.penultimate_normalization:
             latent = penultimate_normalize(latent)
-        return self.mu(latent), self.log_std(latent).clamp(self.log_std_min, self.log_std_max)
+        return self.mu(latent), self.bounded_log_std(self.log_std(latent))
 
     def sample(self, obs: PyTorchObs, noise: th.Tensor | None = None) -> tuple[th.Tensor, th.Tensor]:
         """
@@ -262,12 +296,17 @@ class QCritic(BaseModel):
         ``w = v_rel + v_robot - u``), the way CrowdNav's value networks score the propagated state (Chen et al.
         2019). The encoder then sees ``u`` per pedestrian, so ``dQ/du`` carries the action's geometric effect on
         each of them; ``u`` is still appended after the encoder. None: the paper's critic.
+    :param clip_action: with ``base_action_key``, read the executed action ``clip_norm(base + residual, v_pref)``
+        (True) or the paper's literal sum ``base + residual`` (False): where the sum is beyond the speed limit the
+        clipped action has no gradient along the speed direction, the sum keeps one
     """
 
     action_space: spaces.Box
     features_extractor: BaseFeaturesExtractor
     action_scale: th.Tensor
     action_bias: th.Tensor
+    #: online input normalization shared with the actor (set by the policy), or None
+    obs_normalizer: InputNormalizer | None
 
     def __init__(
         self,
@@ -281,12 +320,15 @@ class QCritic(BaseModel):
         penultimate_normalization: bool = True,
         normalize_images: bool = True,
         lookahead_dt: float | None = None,
+        clip_action: bool = True,
     ):
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
         action_dim = get_action_dim(action_space)
         _check_base_action_key(observation_space, base_action_key, action_dim)
+        self.clip_action = bool(clip_action)
+        self.obs_normalizer = None
         if lookahead_dt is not None:
             if not lookahead_dt > 0:
                 raise ValueError(f"lookahead_dt must be > 0 seconds, got {lookahead_dt}")
@@ -335,6 +377,7 @@ class QCritic(BaseModel):
                 "base_action_key": self.base_action_key,
                 "penultimate_normalization": self.penultimate_normalization,
                 "lookahead_dt": self.lookahead_dt,
+                "clip_action": self.clip_action,
             }
         )
         return data
@@ -358,12 +401,15 @@ class QCritic(BaseModel):
 
         :param obs: (batched) observation tensor(s)
         :param actions: ``[-1, 1]`` actions ``(batch, action_dim)``
-        :return: ``actions``, or the executed action ``u`` in the residual framework
+        :return: ``actions``, or the executed action ``u`` in the residual framework (``base + residual`` unclipped
+            with ``clip_action=False``)
         """
         if self.base_action_key is None:
             return actions
         assert isinstance(obs, dict)
         residual = actions * self.action_scale + self.action_bias
+        if not self.clip_action:
+            return obs[self.base_action_key] + residual
         return clip_norm_torch(obs[self.base_action_key] + residual, self.v_pref)
 
     def forward(self, obs: PyTorchObs, actions: th.Tensor) -> th.Tensor:
@@ -375,6 +421,8 @@ class QCritic(BaseModel):
         executed = self.action_input(obs, actions)
         if self.lookahead_dt is not None:
             obs = self.propagate(obs, executed)  # type: ignore[arg-type]
+        if self.obs_normalizer is not None:
+            obs = self.obs_normalizer(obs)
         features = self.extract_features(obs, self.features_extractor)
         latent = self.latent_q(th.cat((features, executed), dim=-1))
         if self.penultimate_normalization:

@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["BASE_POLICIES", "ResidualActionWrapper", "clip_norm", "make_base_policy"]
+__all__ = ["BASE_POLICIES", "DEFAULT_RESIDUAL_FRACTION", "ResidualActionWrapper", "clip_norm", "make_base_policy"]
 
 BasePolicy = Callable[[Mapping[str, Any]], Any]
 
@@ -92,6 +92,10 @@ def make_base_policy(base_policy: str | BasePolicy, **kwargs: Any) -> BasePolicy
     return policy
 
 
+#: The default residual bound as a fraction of ``v_pref`` (the residual crowd task's setting).
+DEFAULT_RESIDUAL_FRACTION = 0.3
+
+
 class ResidualActionWrapper(gym.Wrapper):
     """Make the agent's action a residual on top of a base controller.
 
@@ -106,14 +110,18 @@ class ResidualActionWrapper(gym.Wrapper):
     CrowdNav contract: ``robot``, ``humans``, ``mask``; the base policy sees that observation unchanged)
     and whose action space is a symmetric ``Box`` of shape ``(2,)``: the simulator now, the robot later.
 
-    Residual scale: the default ``residual_scale = v_pref`` lets the residual cancel any base action and
-    reach any command in the disc; IRRL tuning may choose a smaller default later.
+    Residual scale: the default ``residual_scale = 0.3 v_pref`` (:data:`DEFAULT_RESIDUAL_FRACTION`) is the
+    residual crowd task's setting: the residual corrects the base but cannot cancel it, so a learner cannot fall
+    into the stop-and-time-out optimum that a residual as large as the base allows (measured: with
+    ``residual_scale = v_pref`` IRRL's success fell to 0 within 300 episodes, every episode a time-out, docs/results.md).
+    Pass ``residual_scale=v_pref`` to reach any command in the disc.
 
     :param env: environment with a Dict observation space and a symmetric Box action space ``(2,)``
     :param base_policy: callable ``obs -> action`` (``SocialForcePolicy``, ``ORCAPolicy``,
         ``LinearPolicy``, or a user's own), or a name / ``module:Class`` path, see :func:`make_base_policy`.
         If it has a ``reset()`` method, it is called on every ``env.reset``.
-    :param residual_scale: bound of each residual component; ``None`` means ``v_pref``
+    :param residual_scale: bound of each residual component, in the action's units; ``None`` means
+        ``DEFAULT_RESIDUAL_FRACTION * v_pref``
     :param v_pref: maximum speed of the executed action; ``None`` reads it from ``env.action_space.high[0]``
     :param base_policy_kwargs: constructor arguments when ``base_policy`` is given by name
     """
@@ -142,7 +150,7 @@ class ResidualActionWrapper(gym.Wrapper):
         if not np.isfinite(v_pref) or v_pref <= 0:
             raise ValueError(f"v_pref must be a positive finite number, got {v_pref!r}")
         if residual_scale is None:
-            residual_scale = v_pref
+            residual_scale = DEFAULT_RESIDUAL_FRACTION * v_pref
         if not np.isfinite(residual_scale) or residual_scale <= 0:
             raise ValueError(f"residual_scale must be a positive finite number, got {residual_scale!r}")
         self.v_pref = float(v_pref)

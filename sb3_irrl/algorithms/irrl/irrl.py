@@ -18,6 +18,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
 from stable_baselines3.common.utils import FloatSchedule
 
+from sb3_irrl.algorithms.irrl.defaults import defaults_for, merge_policy_kwargs
 from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
 from sb3_irrl.algorithms.irrl.policies import GNNPolicy, IRRLPolicy, MlpPolicy, MultiInputPolicy
 from sb3_irrl.common.td_scaling import ScaleTDError
@@ -93,13 +94,20 @@ class IRRL(OffPolicyAlgorithm):
 
     :param policy: the policy model to use (``MlpPolicy``, ``MultiInputPolicy``, ``GNNPolicy``)
     :param env: the environment to learn from (a single environment; if registered in Gym, can be str)
-    :param learning_rate: critic learning rate (AVG default 0.0087); a float or a schedule of the progress
-        remaining (from 1 to 0)
-    :param actor_learning_rate: actor learning rate (AVG default 0.0063); ``None`` uses ``learning_rate``
+    Every argument documented "default: the policy's" takes, when left at ``None``, the value of
+    :mod:`sb3_irrl.algorithms.irrl.defaults`: with ``GNNPolicy`` the residual crowd task's settings
+    (``CROWD_DEFAULTS``, which also fill ``policy_kwargs`` under the user's entries), with the other policies AVG's
+    published ones (``AVG_DEFAULTS``).
+
+    :param learning_rate: critic learning rate, a float or a schedule of the progress remaining (from 1 to 0);
+        default: the policy's (AVG 0.0087, crowd 1e-3)
+    :param actor_learning_rate: actor learning rate; default: the policy's (AVG 0.0063, crowd 3e-4
+        decaying linearly to 0 over the ``learn()`` budget)
     :param ent_coef_learning_rate: temperature learning rate; ``None`` uses ``actor_learning_rate``
     :param gamma: discount factor
     :param ent_coef: entropy temperature ``alpha``: ``"auto"`` (learned, initial value 1), ``"auto_<x>"``
-        (learned, initial value ``x``) or a float (fixed)
+        (learned, initial value ``x``) or a float (fixed); default: the policy's (AVG ``"auto_0.1"``, crowd
+        ``"auto_0.01"``)
     :param target_entropy: target entropy when learning ``alpha``; ``"auto"`` is ``-dim(A)``
     :param critic_burn_in: number of first updates that train only the critic (actor and temperature frozen,
         so the residual stays at its zero start while ``Q`` learns the base's values): the burn-in of residual
@@ -112,8 +120,13 @@ class IRRL(OffPolicyAlgorithm):
         reparameterised sample follows ``eps_t = rho * eps_{t-1} + sqrt(1 - rho^2) * xi_t`` within an episode
         (``eps_0 = xi_0``), so each step's action still has the policy's distribution and log-probability, but
         deviations last about ``1 / (1 - rho)`` steps (colored-noise exploration, Eberhard et al. 2023; the
-        Ornstein-Uhlenbeck noise of DDPG, Lillicrap et al. 2016); not in the IRRL paper; 0 (default) is the
-        paper's independent noise
+        Ornstein-Uhlenbeck noise of DDPG, Lillicrap et al. 2016); not in the IRRL paper; 0 is the paper's independent noise;
+        default: the policy's (AVG 0, crowd 0.9)
+    :param actor_averaging: rate ``tau`` of an exponential moving average of the actor's weights, updated after
+        every actor step (``theta_avg <- theta_avg + tau (theta - theta_avg)``): the averaged actor is what
+        deterministic predictions (deployment, evaluation) use, while exploration and learning use the online
+        actor (weight averaging for stability, Polyak and Juditsky 1992; Nikishin et al. 2018); not in the IRRL
+        paper; 0 keeps no average; default: the policy's (AVG 0, crowd 1e-4)
     :param td_min_variance: lower bound of ``sigma_delta^2`` (numerical guard of
         :class:`~sb3_irrl.common.td_scaling.ScaleTDError`)
     :param flush_denormal: call ``torch.set_flush_denormal(True)`` when ``learn()`` starts (process-wide; avoids
@@ -140,15 +153,16 @@ class IRRL(OffPolicyAlgorithm):
         self,
         policy: str | type[IRRLPolicy],
         env: GymEnv | str,
-        learning_rate: float | Schedule = 0.0087,
-        actor_learning_rate: float | Schedule | None = 0.0063,
+        learning_rate: float | Schedule | None = None,
+        actor_learning_rate: float | Schedule | None = None,
         ent_coef_learning_rate: float | Schedule | None = None,
         gamma: float = 0.99,
-        ent_coef: str | float = "auto_0.1",
+        ent_coef: str | float | None = None,
         target_entropy: str | float = "auto",
         critic_burn_in: int = 0,
         residual_penalty: float = 0.0,
-        noise_correlation: float = 0.0,
+        noise_correlation: float | None = None,
+        actor_averaging: float | None = None,
         td_min_variance: float = 1e-8,
         flush_denormal: bool = True,
         stats_window_size: int = 100,
@@ -159,6 +173,19 @@ class IRRL(OffPolicyAlgorithm):
         device: th.device | str = "cpu",
         _init_setup_model: bool = True,
     ):
+        # arguments left at None take the defaults of the policy (the crowd task's with GNNPolicy, AVG's otherwise)
+        policy_class = self.policy_aliases.get(policy, policy) if isinstance(policy, str) else policy
+        defaults = defaults_for(policy_class) if isinstance(policy_class, type) else defaults_for(IRRLPolicy)
+        if not _init_setup_model:
+            # SB3's load() builds the object this way, then restores the saved attributes: options that files
+            # written before they existed lack must take the value those files were trained with (off)
+            defaults.update(noise_correlation=0.0, actor_averaging=0.0, policy_kwargs={})
+        learning_rate = defaults["learning_rate"] if learning_rate is None else learning_rate
+        actor_learning_rate = defaults["actor_learning_rate"] if actor_learning_rate is None else actor_learning_rate
+        ent_coef = defaults["ent_coef"] if ent_coef is None else ent_coef
+        noise_correlation = defaults["noise_correlation"] if noise_correlation is None else noise_correlation
+        actor_averaging = defaults["actor_averaging"] if actor_averaging is None else actor_averaging
+        policy_kwargs = merge_policy_kwargs(defaults["policy_kwargs"], policy_kwargs)
         super().__init__(
             policy,
             env,
@@ -201,6 +228,9 @@ class IRRL(OffPolicyAlgorithm):
         if not 0.0 <= noise_correlation < 1.0:
             raise ValueError(f"noise_correlation must be in [0, 1), got {noise_correlation}")
         self.noise_correlation = float(noise_correlation)
+        if not 0.0 <= actor_averaging <= 1.0:
+            raise ValueError(f"actor_averaging must be in [0, 1], got {actor_averaging}")
+        self.actor_averaging = float(actor_averaging)
         # the AR(1) exploration noise of the current episode (learner state: saved, None at episode starts)
         self.exploration_noise: th.Tensor | None = None
         self.td_min_variance = td_min_variance
@@ -218,8 +248,14 @@ class IRRL(OffPolicyAlgorithm):
     def _setup_model(self) -> None:
         if self.n_envs != 1:
             raise ValueError(f"IRRL learns from a single environment (one transition per update), got {self.n_envs} envs")
+        if self.actor_averaging > 0.0:
+            self.policy_kwargs["averaged_actor"] = True
         super()._setup_model()
         assert isinstance(self.policy, IRRLPolicy), f"IRRL needs an IRRLPolicy, got {type(self.policy)}"
+        average = self.policy.actor_average
+        if self.actor_averaging > 0.0 and average is None:
+            raise ValueError("actor_averaging > 0 needs a policy built with averaged_actor=True")
+        self._average_params = [] if average is None else list(average.parameters())
         self.actor = self.policy.actor
         self.critic = self.policy.critic
         actor_lr = self.learning_rate if self.actor_learning_rate is None else self.actor_learning_rate
@@ -320,6 +356,9 @@ class IRRL(OffPolicyAlgorithm):
         assert self._last_obs is not None, "self._last_obs was not set"
         _check_finite(self._last_obs, "observation")  # type: ignore[arg-type]
         obs = self._obs_to_tensor(self._last_obs)  # type: ignore[arg-type]
+        normalizer = self.policy.obs_normalizer
+        if normalizer is not None:  # the statistics include the observation acted on (streaming-drl's order)
+            normalizer.update(obs)
         noise = None
         if self.noise_correlation > 0.0:
             fresh = th.randn((1, self.action_space.shape[0]), device=self.device)  # type: ignore[index]
@@ -463,6 +502,8 @@ class IRRL(OffPolicyAlgorithm):
         burn_in = self._n_updates < self.critic_burn_in
         if not burn_in:
             actor_step.step(actor_grads)  # type: ignore[arg-type]
+            if self._average_params:
+                th._foreach_lerp_(self._average_params, self._actor_params, self.actor_averaging)  # type: ignore[arg-type]
         critic_step.step(critic_grads)  # type: ignore[arg-type]
         ent_coef_loss = 0.0
         if alpha_step is not None and self.log_ent_coef is not None and not burn_in:

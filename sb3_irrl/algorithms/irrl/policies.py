@@ -8,6 +8,7 @@
   :class:`sb3_irrl.wrappers.ResidualActionWrapper`.
 """
 
+import copy
 from typing import Any
 
 import torch as th
@@ -22,6 +23,7 @@ from stable_baselines3.common.torch_layers import (
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
+from sb3_irrl.common.normalization import InputNormalizer
 from sb3_irrl.policies.actor_critic import QCritic, SquashedGaussianActor
 
 __all__ = ["GNNPolicy", "IRRLPolicy", "MlpPolicy", "MultiInputPolicy"]
@@ -57,6 +59,16 @@ class IRRLPolicy(BasePolicy):
         ``fused=True`` (when the optimizer is Adam and the device supports it)
     :param critic_lookahead: seconds of the critic's one-step lookahead (``QCritic(lookahead_dt=...)``: the
         crowd is encoded as it would be after executing the action; not in the paper), or None
+    :param log_std_bound: ``"clamp"`` (hard) or ``"tanh"`` (soft) bound of the actor's log-std
+        (:class:`~sb3_irrl.policies.actor_critic.SquashedGaussianActor`)
+    :param normalize_inputs: online normalization of the encoders' inputs
+        (:class:`~sb3_irrl.common.normalization.InputNormalizer`, one instance shared by actor and critic, updated
+        by IRRL with each observation it acts on while learning): the whole Box observation, or every Dict key but
+        ``mask`` and ``base_action_key`` (the ``humans`` rows of the crowd observation over valid rows only)
+    :param clip_critic_action: the critic reads ``clip_norm(base + residual, v_pref)`` (True) or the unclipped sum
+        (False); residual framework only
+    :param averaged_actor: keep an exponential moving average of the actor's weights (``actor_average``), used
+        by deterministic predictions; IRRL sets it from its ``actor_averaging`` rate
     """
 
     actor: SquashedGaussianActor
@@ -80,6 +92,10 @@ class IRRLPolicy(BasePolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         critic_lookahead: float | None = None,
+        log_std_bound: str = "clamp",
+        normalize_inputs: bool = False,
+        clip_critic_action: bool = True,
+        averaged_actor: bool = False,
     ):
         if not isinstance(action_space, spaces.Box):
             raise ValueError(f"IRRL needs a continuous (Box) action space, got {action_space}")
@@ -106,6 +122,12 @@ class IRRLPolicy(BasePolicy):
         self.penultimate_normalization = penultimate_normalization
         self.base_action_key = base_action_key
         self.critic_lookahead = critic_lookahead
+        self.log_std_bound = log_std_bound
+        self.normalize_inputs = bool(normalize_inputs)
+        self.clip_critic_action = bool(clip_critic_action)
+        self.averaged_actor = bool(averaged_actor)
+        self.actor_average: SquashedGaussianActor | None = None
+        self.obs_normalizer: InputNormalizer | None = None
         self.actor_arch = actor_arch
         self.critic_arch = critic_arch
         self._build(lr_schedule)
@@ -131,6 +153,7 @@ class IRRLPolicy(BasePolicy):
             log_std_max=self.log_std_max,
             penultimate_normalization=self.penultimate_normalization,
             normalize_images=self.normalize_images,
+            log_std_bound=self.log_std_bound,
         )
         critic_extractor = self.make_features_extractor()
         self.critic = QCritic(
@@ -144,14 +167,41 @@ class IRRLPolicy(BasePolicy):
             penultimate_normalization=self.penultimate_normalization,
             normalize_images=self.normalize_images,
             lookahead_dt=self.critic_lookahead,
+            clip_action=self.clip_critic_action,
         )
+        if self.normalize_inputs:
+            self.obs_normalizer = self._make_normalizer()
+            self.actor.obs_normalizer = self.obs_normalizer
+            self.critic.obs_normalizer = self.obs_normalizer
+        if self.averaged_actor:
+            # a copy that only ever moves toward the actor's weights (no gradient, no optimizer); it shares the
+            # input normalizer, so deterministic predictions see the same inputs as the learning actor
+            average = copy.deepcopy(self.actor)
+            average.requires_grad_(False)
+            average.obs_normalizer = self.obs_normalizer
+            self.actor_average = average
         self.actor.optimizer = self._make_optimizer(list(self.actor.parameters()), lr_schedule(1))
         self.critic.optimizer = self._make_optimizer(list(self.critic.parameters()), lr_schedule(1))
+
+    def _make_normalizer(self) -> InputNormalizer:
+        space = self.observation_space
+        if isinstance(space, spaces.Dict):
+            keys = [
+                key
+                for key, sub in space.spaces.items()
+                if isinstance(sub, spaces.Box) and key not in ("mask", self.base_action_key)
+            ]
+            return InputNormalizer(space, keys=keys)
+        return InputNormalizer(space)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.update(
             {
+                "log_std_bound": self.log_std_bound,
+                "normalize_inputs": self.normalize_inputs,
+                "clip_critic_action": self.clip_critic_action,
+                "averaged_actor": self.averaged_actor,
                 "net_arch": self.net_arch,
                 "activation_fn": self.activation_fn,
                 "log_std_init": self.log_std_init,
@@ -173,6 +223,9 @@ class IRRLPolicy(BasePolicy):
         return self._predict(obs, deterministic=deterministic)
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        # deployment (deterministic) uses the averaged weights when kept; exploration the learning actor
+        if deterministic and self.actor_average is not None:
+            return self.actor_average(observation, True)
         return self.actor(observation, deterministic)
 
     def set_training_mode(self, mode: bool) -> None:
@@ -213,6 +266,7 @@ class MultiInputPolicy(IRRLPolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         critic_lookahead: float | None = None,
+        **kwargs: Any,
     ):
         super().__init__(
             observation_space,
@@ -231,6 +285,7 @@ class MultiInputPolicy(IRRLPolicy):
             optimizer_class=optimizer_class,
             optimizer_kwargs=optimizer_kwargs,
             critic_lookahead=critic_lookahead,
+            **kwargs,
         )
 
 
@@ -269,6 +324,7 @@ class GNNPolicy(IRRLPolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         critic_lookahead: float | None = None,
+        **kwargs: Any,
     ):
         if base_action_key is None:
             raise ValueError("GNNPolicy is the residual policy: base_action_key cannot be None (use MultiInputPolicy)")
@@ -295,4 +351,5 @@ class GNNPolicy(IRRLPolicy):
             optimizer_class=optimizer_class,
             optimizer_kwargs=optimizer_kwargs,
             critic_lookahead=critic_lookahead,
+            **kwargs,
         )

@@ -16,59 +16,11 @@ from gymnasium import spaces
 from stable_baselines3.common.preprocessing import is_image_space
 from torch import nn
 
+from sb3_irrl.common.normalization import WelfordStatistics
+
 __all__ = ["ObservationNormalizer", "RewardScaler", "WelfordStatistics"]
 
 TensorObs = torch.Tensor | dict[str, torch.Tensor]
-
-
-class WelfordStatistics(nn.Module):
-    """
-    Element-wise running mean and *unbiased* variance (Welford's algorithm), one sample per :meth:`update`.
-
-    ``var = M2 / (n - 1)`` once ``n >= 2``, else 1 (as the reference's ``SampleMeanStd``).
-
-    :param shape: Shape of one sample.
-    """
-
-    def __init__(self, shape: tuple[int, ...] = ()) -> None:
-        super().__init__()
-        self.count: torch.Tensor
-        self.mean: torch.Tensor
-        self.m2: torch.Tensor
-        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
-        self.register_buffer("mean", torch.zeros(shape, dtype=torch.float64))
-        self.register_buffer("m2", torch.zeros(shape, dtype=torch.float64))
-
-    @torch.no_grad()
-    def update(self, sample: torch.Tensor | np.ndarray | float) -> None:
-        """:param sample: One sample of shape ``shape`` (any float dtype, tensor or array)."""
-        if self.mean.device.type == "cpu":  # in place, on NumPy views of the buffers
-            x = sample.detach().cpu().numpy() if isinstance(sample, torch.Tensor) else sample
-            x = np.asarray(x, dtype=np.float64)
-            count, mean, m2 = self.count.numpy(), self.mean.numpy(), self.m2.numpy()
-            count += 1.0
-            delta = x - mean
-            mean += delta / count
-            m2 += delta * (x - mean)
-            return
-        tensor = torch.as_tensor(sample, dtype=torch.float64, device=self.mean.device)
-        self.count += 1.0
-        delta = tensor - self.mean
-        self.mean += delta / self.count
-        self.m2 += delta * (tensor - self.mean)
-
-    @property
-    def var(self) -> torch.Tensor:
-        """Unbiased variance (ones before the second sample)."""
-        if self.count < 2:
-            return torch.ones_like(self.m2)
-        return self.m2 / (self.count - 1.0)
-
-    def numpy_mean_var(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(mean, var)`` as float64 arrays (copies)."""
-        mean, m2 = self.mean.detach().cpu().numpy(), self.m2.detach().cpu().numpy()
-        count = float(self.count)
-        return mean.copy(), (m2 / (count - 1.0) if count >= 2 else np.ones_like(m2))
 
 
 class ObservationNormalizer(nn.Module):

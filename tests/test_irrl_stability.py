@@ -1,0 +1,325 @@
+"""IRRL's stabilisers: the soft log-std bound, online input normalization, the averaged actor, the unclipped critic
+action; each against an independent computation, saved with the model and continued exactly after ``load``."""
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_irrl import IRRL
+from sb3_irrl.common.normalization import InputNormalizer, WelfordStatistics
+from sb3_irrl.wrappers import ResidualActionWrapper
+
+th.set_num_threads(1)
+
+SOFT = {"log_std_init": -2.0, "log_std_min": -5.0, "log_std_max": -1.0, "log_std_bound": "tanh"}
+SMALL_GNN = {"net_arch": [32, 32], "features_extractor_kwargs": {"hidden_dim": 16}}
+
+
+class LinearTask(gym.Env):
+    """A 2-D action task whose reward rewards matching a state-dependent target (something to learn)."""
+
+    def __init__(self, max_steps: int = 20) -> None:
+        self.observation_space = gym.spaces.Box(-5.0, 5.0, (3,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+        self.max_steps = max_steps
+        self.state = np.zeros(3)
+        self.t = 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        self.state = self.np_random.normal(2.0, 1.5, 3)  # not centred: normalization has something to do
+        self.t = 0
+        return self.state.astype(np.float32), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        target = np.tanh(self.state[:2] - 2.0)
+        reward = -float(np.square(np.asarray(action) - target).sum())
+        self.state = self.np_random.normal(2.0, 1.5, 3)
+        self.t += 1
+        return self.state.astype(np.float32), reward, False, self.t >= self.max_steps, {}
+
+
+class ObservationLog(gym.Wrapper):
+    """Records every observation an agent acts on: reset observations and non-final step observations."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.acted_on: list[Any] = []
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict]:
+        obs, info = self.env.reset(**kwargs)
+        self.acted_on.append(obs)
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if not (terminated or truncated):
+            self.acted_on.append(obs)
+        return obs, reward, terminated, truncated, info
+
+
+def _crowd(n_humans: int = 5, max_humans: int = 5) -> gym.Env:
+    return ResidualActionWrapper(
+        gym.make("sb3_irrl/CircleCrossing-v0", human_policy="sfm", n_humans=n_humans, max_humans=max_humans),
+        base_policy="sfm",
+        residual_scale=0.3,
+    )
+
+
+# ------------------------------------------------------------------------------------------- soft log-std bound
+def test_tanh_bound_starts_at_log_std_init_stays_in_bounds_and_passes_gradient() -> None:
+    model = IRRL("MlpPolicy", LinearTask(), seed=0, policy_kwargs=dict(SOFT, net_arch=[16, 16]))
+    actor = model.actor
+    obs = th.randn(64, 3)
+    with th.no_grad():
+        _, log_std = actor.dist_params(obs)
+    # the head's weights are orthogonal, the bias is atanh of log_std_init's place in the range: at a zero latent
+    # the log-std is exactly log_std_init, and by hand everywhere
+    raw = th.tensor([[-50.0, 50.0], [0.0, 0.3]], requires_grad=True)
+    bounded = actor.bounded_log_std(raw)
+    expected = -5.0 + 4.0 * (th.tanh(raw) + 1.0) / 2.0
+    assert th.allclose(bounded, expected)
+    assert float(bounded.detach().min()) >= -5.0 and float(bounded.detach().max()) <= -1.0
+    bias_value = actor.bounded_log_std(actor.log_std.bias.detach())
+    assert th.allclose(bias_value, th.full((2,), -2.0), atol=1e-6)
+    assert float(log_std.min()) >= -5.0 and float(log_std.max()) <= -1.0
+    # above the cap the hard clamp passes no gradient, the soft bound does
+    high = th.full((1, 2), 1.5, requires_grad=True)
+    actor.bounded_log_std(high).sum().backward()
+    assert high.grad is not None and float(high.grad.abs().min()) > 1e-3
+    clamped = IRRL("MlpPolicy", LinearTask(), seed=0, policy_kwargs={"log_std_max": -1.0, "net_arch": [16, 16]})
+    high_clamped = th.full((1, 2), 1.5, requires_grad=True)
+    clamped.actor.bounded_log_std(high_clamped).sum().backward()
+    assert high_clamped.grad is not None and float(high_clamped.grad.abs().max()) == 0.0
+
+
+def test_tanh_bound_rejects_an_initial_log_std_outside_the_range() -> None:
+    with pytest.raises(ValueError, match="log_std_init"):
+        IRRL("MlpPolicy", LinearTask(), policy_kwargs=dict(SOFT, log_std_init=-1.0))
+    with pytest.raises(ValueError, match="log_std_bound"):
+        IRRL("MlpPolicy", LinearTask(), policy_kwargs={"log_std_bound": "soft"})
+
+
+class EntropyLog:
+    def __init__(self, model: IRRL) -> None:
+        self.entropy: list[float] = []
+        self.alpha: list[float] = []
+        original = model.train
+
+        def train(gradient_steps: int, batch_size: int) -> None:
+            pending = model._pending
+            assert pending is not None
+            self.entropy.append(-float(pending[2].item()))
+            self.alpha.append(model._ent_coef_value())
+            original(gradient_steps, batch_size)
+
+        model.train = train  # type: ignore[method-assign]
+
+
+def test_temperature_follows_the_entropy_gap_in_both_directions_with_the_soft_bound() -> None:
+    """alpha rises while the entropy is below the target and falls once it is above: the loop is closed."""
+    kwargs: dict[str, Any] = {"log_std_init": -4.8, "log_std_min": -5.0, "log_std_max": -1.0, "log_std_bound": "tanh"}
+    model = IRRL(
+        "MlpPolicy",
+        LinearTask(),
+        seed=0,
+        learning_rate=1e-3,
+        actor_learning_rate=1e-3,
+        ent_coef="auto_0.1",
+        target_entropy=-2.0,
+        policy_kwargs=dict(kwargs, net_arch=[32, 32]),
+    )
+    log = EntropyLog(model)
+    model.learn(3000)
+    entropy, alpha = np.array(log.entropy), np.array(log.alpha)
+    assert entropy[:20].mean() < -2.0 - 3.0  # starts far below the target
+    below = np.flatnonzero(entropy < -2.0)
+    assert np.all(np.diff(alpha[: below[0] + 1]) >= 0) if below[0] > 0 else True
+    first_above = int(np.flatnonzero(entropy > -2.0)[0])
+    assert alpha[first_above] > alpha[0]  # alpha grew while the entropy was below the target
+    assert entropy[-500:].mean() > -2.0  # the log-std moved up through the target (it was not frozen)
+    assert alpha[-1] < alpha[first_above]  # and alpha falls while the entropy is above it
+
+
+@pytest.mark.parametrize("bound", ["clamp", "tanh"])
+def test_a_log_std_above_the_cap_is_frozen_by_the_clamp_only(bound: str) -> None:
+    """The review's finding: with the hard clamp, a pre-clamp log-std above the cap gets no gradient at all, so the
+    head never moves and log_std_init has no effect; the soft bound keeps it learning."""
+    init = 1.0 if bound == "clamp" else -1.01  # clamp: the raw value sits 2 above the cap of -1
+    kwargs: dict[str, Any] = {"log_std_init": init, "log_std_min": -5.0, "log_std_max": -1.0, "log_std_bound": bound}
+    model = IRRL("MlpPolicy", LinearTask(), seed=0, policy_kwargs=dict(kwargs, net_arch=[16, 16]))
+    with th.no_grad():
+        model.actor.log_std.weight.mul_(0.01)  # every state's raw log-std close to the bias
+    before = model.actor.log_std.bias.detach().clone()
+    model.learn(300)
+    moved = float((model.actor.log_std.bias.detach() - before).abs().max())
+    if bound == "clamp":
+        assert moved == 0.0
+    else:
+        assert moved > 1e-3
+
+
+# ------------------------------------------------------------------------------------------ input normalization
+def test_welford_batch_update_matches_numpy() -> None:
+    rng = np.random.default_rng(0)
+    data = rng.normal(3.0, 2.0, (57, 4))
+    stats = WelfordStatistics((4,))
+    for chunk in np.array_split(data, [1, 2, 10, 30, 30]):
+        stats.update_batch(th.as_tensor(chunk))
+    np.testing.assert_allclose(stats.mean.numpy(), data.mean(0), rtol=1e-12)
+    np.testing.assert_allclose(stats.var.numpy(), data.var(0, ddof=1), rtol=1e-12)
+    assert float(stats.count) == 57
+
+
+def test_input_normalizer_learns_from_acted_on_observations_valid_rows_only() -> None:
+    """Statistics: every observation acted on while learning (valid pedestrian rows only), nothing from predict
+    or evaluation; robot and humans normalized, base_action and mask untouched, padded rows zero."""
+    env = ObservationLog(_crowd(n_humans=3, max_humans=5))
+    model = IRRL("GNNPolicy", env, seed=0, policy_kwargs=dict(SMALL_GNN, normalize_inputs=True))
+    normalizer = model.policy.obs_normalizer
+    assert isinstance(normalizer, InputNormalizer)
+    assert model.actor.obs_normalizer is normalizer and model.critic.obs_normalizer is normalizer
+    assert sorted(normalizer.keys) == ["humans", "robot"] and normalizer.row_keys == {"humans"}
+    model.learn(150)
+    acted = env.acted_on[:150]
+    robots = np.stack([o["robot"] for o in acted]).astype(np.float64)
+    rows = np.concatenate([o["humans"][o["mask"] > 0.5] for o in acted]).astype(np.float64)
+    assert rows.shape[0] == 3 * 150  # the 2 padded rows of every observation are left out
+    for key, data in (("robot", robots), ("humans", rows)):
+        stats = normalizer.stats[key]
+        assert float(stats.count) == data.shape[0]
+        np.testing.assert_allclose(stats.mean.numpy(), data.mean(0), rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(stats.var.numpy(), data.var(0, ddof=1), rtol=1e-5, atol=1e-9)
+    before = {k: v.clone() for k, v in normalizer.state_dict().items()}
+    obs = env.reset(seed=5)[0]
+    for _ in range(5):
+        model.predict(obs, deterministic=True)
+        model.predict(obs, deterministic=False)
+    assert all(th.equal(before[k], v) for k, v in normalizer.state_dict().items())  # frozen outside learning
+    # the transformation by hand
+    batch = {k: th.as_tensor(v)[None] for k, v in obs.items()}
+    out = normalizer(batch)
+    for key in ("robot", "humans"):
+        stats = normalizer.stats[key]
+        std = np.sqrt(np.maximum(stats.var.numpy(), 1e-4))
+        expected = np.clip((obs[key] - stats.mean.numpy()) / std, -10.0, 10.0)
+        if key == "humans":
+            expected = expected * obs["mask"][:, None]
+        np.testing.assert_allclose(out[key][0].numpy(), expected, rtol=1e-5, atol=1e-5)
+    assert np.all(out["humans"][0, 3:].numpy() == 0.0)
+    assert out["base_action"] is batch["base_action"] and out["mask"] is batch["mask"]
+
+
+def test_input_normalizer_on_a_box_observation_and_its_errors() -> None:
+    env = ObservationLog(LinearTask())
+    model = IRRL("MlpPolicy", env, seed=1, policy_kwargs={"normalize_inputs": True, "net_arch": [16, 16]})
+    model.learn(100)
+    data = np.stack(env.acted_on[:100]).astype(np.float64)
+    stats = model.policy.obs_normalizer.stats["obs"]  # type: ignore[union-attr]
+    np.testing.assert_allclose(stats.mean.numpy(), data.mean(0), rtol=1e-6)
+    np.testing.assert_allclose(stats.var.numpy(), data.var(0, ddof=1), rtol=1e-5)
+    space = _crowd().observation_space
+    with pytest.raises(ValueError, match="mask"):
+        InputNormalizer(space, keys=["mask"])
+    with pytest.raises(ValueError, match="keys"):
+        InputNormalizer(space)
+    with pytest.raises(ValueError, match="min_variance"):
+        InputNormalizer(env.observation_space, min_variance=0.0)
+
+
+# ---------------------------------------------------------------------------------------------- averaged actor
+def test_averaged_actor_is_the_moving_average_of_the_online_actor_and_deploys() -> None:
+    tau = 0.05
+    model = IRRL("MlpPolicy", LinearTask(), seed=2, actor_averaging=tau, policy_kwargs={"net_arch": [16, 16]})
+    average = model.policy.actor_average
+    assert average is not None and all(not p.requires_grad for p in average.parameters())
+    assert not any(p is q for p in average.parameters() for q in model.actor.optimizer.param_groups[0]["params"])
+    reference = [p.detach().double().clone() for p in model.actor.parameters()]
+    original = model.train
+
+    def train(gradient_steps: int, batch_size: int) -> None:
+        original(gradient_steps, batch_size)
+        for ref, p in zip(reference, model.actor.parameters(), strict=True):
+            ref += tau * (p.detach().double() - ref)
+
+    model.train = train  # type: ignore[method-assign]
+    model.learn(300)
+    for ref, p in zip(reference, average.parameters(), strict=True):
+        np.testing.assert_allclose(p.detach().double().numpy(), ref.numpy(), rtol=1e-4, atol=1e-6)
+    # deterministic predictions use the average, stochastic ones the learning actor's distribution
+    obs = np.array([1.0, 2.5, 3.0], np.float32)
+    with th.no_grad():
+        expected = th.tanh(average.dist_params(th.as_tensor(obs)[None])[0])[0].numpy()
+        online = th.tanh(model.actor.dist_params(th.as_tensor(obs)[None])[0])[0].numpy()
+    action, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(action, expected, rtol=1e-6, atol=1e-7)
+    assert np.abs(online - expected).max() > 1e-4  # the two differ after 300 updates
+
+
+def test_averaged_actor_rejects_a_bad_rate() -> None:
+    for bad in (-0.1, 1.5):
+        with pytest.raises(ValueError, match="actor_averaging"):
+            IRRL("MlpPolicy", LinearTask(), actor_averaging=bad)
+
+
+# ----------------------------------------------------------------------------------------- unclipped critic input
+def test_unclipped_critic_action_is_the_literal_sum() -> None:
+    env = _crowd()
+    model = IRRL("GNNPolicy", env, seed=0, policy_kwargs=dict(SMALL_GNN, clip_critic_action=False))
+    obs = {k: th.as_tensor(v)[None] for k, v in env.observation_space.sample().items()}
+    obs["base_action"] = th.tensor([[0.9, 0.6]])  # |base| above v_pref = 1
+    scaled = th.tensor([[0.5, -1.0]])
+    expected = obs["base_action"] + scaled * 0.3
+    assert th.allclose(model.critic.action_input(obs, scaled), expected)
+    clipped = IRRL("GNNPolicy", env, seed=0, policy_kwargs=dict(SMALL_GNN, clip_critic_action=True))
+    assert float(clipped.critic.action_input(obs, scaled).norm()) == pytest.approx(1.0, abs=1e-6)
+
+
+# -------------------------------------------------------------------------------------------------- save/load
+def _learner_state(model: IRRL) -> dict[str, Any]:
+    state: dict[str, Any] = {f"policy.{k}": v.clone() for k, v in model.policy.state_dict().items()}
+    for name, opt in (("actor", model.actor.optimizer), ("critic", model.critic.optimizer)):
+        for i, st in enumerate(opt.state_dict()["state"].values()):
+            for key, value in st.items():
+                state[f"{name}.{i}.{key}"] = value.clone()
+    state["log_alpha"] = model.log_ent_coef.detach().clone()  # type: ignore[union-attr]
+    state["td"] = repr(model.td_scaler.state_dict())
+    state["noise"] = None if model.exploration_noise is None else model.exploration_noise.clone()
+    state["counters"] = (model.num_timesteps, model._n_updates, model.episode_return)
+    return state
+
+
+def _assert_same(a: dict[str, Any], b: dict[str, Any]) -> None:
+    assert a.keys() == b.keys()
+    for key in a:
+        if isinstance(a[key], th.Tensor):
+            assert th.equal(a[key], b[key]), key
+        else:
+            assert a[key] == b[key], key
+
+
+def test_every_stabiliser_is_saved_and_continues_exactly(tmp_path: Path) -> None:
+    kwargs: dict[str, Any] = {
+        "seed": 4,
+        "actor_averaging": 0.01,
+        "noise_correlation": 0.5,
+        "policy_kwargs": dict(SMALL_GNN, **SOFT, normalize_inputs=True, clip_critic_action=False),
+    }
+    model = IRRL("GNNPolicy", _crowd(), **kwargs)
+    model.learn(120)
+    model.save(tmp_path / "m.zip")
+    loaded = IRRL.load(tmp_path / "m.zip", env=_crowd())
+    assert loaded.policy.actor_average is not None and loaded.policy.obs_normalizer is not None
+    assert loaded.actor.obs_normalizer is loaded.policy.obs_normalizer
+    assert loaded.policy.actor_average.obs_normalizer is loaded.policy.obs_normalizer
+    _assert_same(_learner_state(model), _learner_state(loaded))
+    for m in (model, loaded):
+        m._last_obs = None  # type: ignore[assignment]  # both restart from an equally seeded episode
+        m.set_random_seed(7)
+        m.learn(80, reset_num_timesteps=False)
+    _assert_same(_learner_state(model), _learner_state(loaded))
+    assert float(model.policy.obs_normalizer.stats["robot"].count) == 200  # type: ignore[union-attr]
