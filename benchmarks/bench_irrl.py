@@ -4,7 +4,10 @@ Both algorithms learn on the same residual task (circle crossing, 5 ORCA pedestr
 :class:`sb3_irrl.wrappers.ResidualActionWrapper`) with the same networks: the GATv2 crowd encoder
 (:class:`sb3_irrl.policies.GATv2Extractor`, ``hidden_dim`` wide, one layer) and ``net_arch`` hidden layers.
 
-* ``irrl``: :class:`sb3_irrl.IRRL` with ``GNNPolicy`` (one update per step on the latest transition);
+* ``irrl``: :class:`sb3_irrl.IRRL` with ``GNNPolicy`` at its defaults (one update per step on the latest
+  transition; with the stabilisers: input normalization, averaged actor, soft log-std bound, sighted readout);
+* ``irrl_paper``: the same with the stabilisers off (the paper's learner: plain readout, clamped log-std, no
+  normalization, no averaging), side by side, to show what the stabilisers cost;
 * ``sac``: stock SB3 SAC with its defaults (buffer 1e6, batch 256, twin critics, target networks) and
   ``MultiInputPolicy`` + ``GATv2Extractor`` (``include_base_action=True``, so it sees the base action too);
 * ``--env pendulum`` runs the same comparison on Pendulum-v1 with ``MlpPolicy``.
@@ -63,9 +66,14 @@ def make_model(algo: str, env_name: str, hidden_dim: int, net_arch: list[int], s
         if algo == "sac":
             kwargs["features_extractor_class"] = GATv2Extractor
             kwargs["features_extractor_kwargs"]["include_base_action"] = True
-        policy = "GNNPolicy" if algo == "irrl" else "MultiInputPolicy"
+        policy = "GNNPolicy" if algo.startswith("irrl") else "MultiInputPolicy"
     if algo == "irrl":
         return IRRL(policy, env, seed=seed, policy_kwargs=kwargs)
+    if algo == "irrl_paper":
+        kwargs.update(log_std_bound="clamp", normalize_inputs=False)
+        if env_name != "pendulum":
+            kwargs["features_extractor_kwargs"].update(robot_skip=False, robot_self_loop=True)
+        return IRRL(policy, env, seed=seed, actor_averaging=0.0, noise_correlation=0.0, policy_kwargs=kwargs)
     return SAC(policy, env, seed=seed, policy_kwargs=kwargs, device="cpu")
 
 
@@ -109,12 +117,14 @@ def main() -> None:
         return
 
     th.set_num_threads(1)
-    models = {algo: make_model(algo, args.env, args.hidden_dim, net_arch) for algo in ("irrl", "sac")}
+    algos = ("irrl", "irrl_paper", "sac")
+    models = {algo: make_model(algo, args.env, args.hidden_dim, net_arch) for algo in algos}
     models["sac"].learn(300)  # past learning_starts (100) and a first full batch of 256
     models["irrl"].learn(100)
-    blocks: dict[str, list[float]] = {"irrl": [], "sac": []}
+    models["irrl_paper"].learn(100)
+    blocks: dict[str, list[float]] = {algo: [] for algo in algos}
     for round_ in range(args.rounds):
-        order = ("irrl", "sac") if round_ % 2 == 0 else ("sac", "irrl")
+        order = algos if round_ % 2 == 0 else algos[::-1]
         for algo in order:
             blocks[algo].append(time_block(models[algo], args.block))
     irrl_ms, sac_ms = statistics.median(blocks["irrl"]), statistics.median(blocks["sac"])
@@ -127,9 +137,16 @@ def main() -> None:
     cpu = platform.processor() or platform.machine()
     print(f"env={args.env} hidden_dim={args.hidden_dim} net_arch={net_arch} threads=1 ({cpu})")
     print(f"{'algorithm':<34}{'ms / env step (median)':>24}{'blocks min-max':>20}")
-    for algo, label in (("irrl", "IRRL (buffer 1, batch 1)"), ("sac", "SB3 SAC (defaults, batch 256)")):
+    labels = (
+        ("irrl", "IRRL (defaults)"),
+        ("irrl_paper", "IRRL (stabilisers off)"),
+        ("sac", "SB3 SAC (defaults, batch 256)"),
+    )
+    for algo, label in labels:
         print(f"{label:<34}{statistics.median(blocks[algo]):>24.2f}{min(blocks[algo]):>10.2f}-{max(blocks[algo]):.2f}")
     print(f"IRRL / SAC = {ratio:.3f}  (target <= 0.25: {'PASS' if ratio <= 0.25 else 'FAIL'})")
+    paper_ms = statistics.median(blocks["irrl_paper"])
+    print(f"IRRL defaults / stabilisers off = {irrl_ms / paper_ms:.3f}")
     print(
         f"IRRL peak RSS: {mem_short['peak_rss_mib']:.1f} MiB after {args.mem_steps} steps, "
         f"{mem_long['peak_rss_mib']:.1f} MiB after {10 * args.mem_steps} steps (growth {growth:+.1f} MiB)"
@@ -145,6 +162,8 @@ def main() -> None:
         "sac_ms_per_step": sac_ms,
         "irrl_blocks_ms": blocks["irrl"],
         "sac_blocks_ms": blocks["sac"],
+        "irrl_stabilisers_off_ms_per_step": paper_ms,
+        "irrl_stabilisers_off_blocks_ms": blocks["irrl_paper"],
         "ratio": ratio,
         "ratio_target": 0.25,
         "peak_rss_mib": {str(mem_short["steps"]): mem_short["peak_rss_mib"], str(mem_long["steps"]): mem_long["peak_rss_mib"]},

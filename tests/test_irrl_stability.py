@@ -323,3 +323,42 @@ def test_every_stabiliser_is_saved_and_continues_exactly(tmp_path: Path) -> None
         m.learn(80, reset_num_timesteps=False)
     _assert_same(_learner_state(model), _learner_state(loaded))
     assert float(model.policy.obs_normalizer.stats["robot"].count) == 200  # type: ignore[union-attr]
+
+
+# ---------------------------------------------------------------------------------------------------- defaults
+def test_gnn_policy_defaults_are_the_crowd_settings_and_mlp_keeps_avg() -> None:
+    from stable_baselines3.common.utils import LinearSchedule
+
+    from sb3_irrl.algorithms.irrl.defaults import AVG_DEFAULTS, CROWD_DEFAULTS
+    from sb3_irrl.controllers import SocialForcePolicy
+    from sb3_irrl.envs import CrowdNavEnv
+
+    env = ResidualActionWrapper(CrowdNavEnv(human_policy="sfm"), SocialForcePolicy())
+    assert env.action_space.high.tolist() == pytest.approx([0.3, 0.3])  # the wrapper's default residual
+    model = IRRL("GNNPolicy", env, policy_kwargs={"features_extractor_kwargs": {"hidden_dim": 16}})
+    assert isinstance(model.actor_learning_rate, LinearSchedule)
+    assert model.actor_lr_schedule(1.0) == pytest.approx(3e-4) and model.actor_lr_schedule(0.0) == 0.0
+    assert model.learning_rate == CROWD_DEFAULTS["learning_rate"] and model.ent_coef == "auto_0.01"
+    assert model.noise_correlation == 0.9 and model.actor_averaging == 1e-4
+    assert model.policy.actor_average is not None and model.policy.obs_normalizer is not None
+    assert model.actor.log_std_bound == "tanh" and model.critic.clip_action
+    # the user's nested entries are merged over the defaults, not in place of them
+    assert model.actor.features_extractor.robot_skip and model.actor.features_extractor.embed.embed_dim == 16
+    mlp = IRRL("MlpPolicy", LinearTask())
+    assert mlp.learning_rate == AVG_DEFAULTS["learning_rate"] and mlp.actor_learning_rate == 0.0063
+    assert mlp.policy.actor_average is None and mlp.policy.obs_normalizer is None
+    assert mlp.actor.log_std_bound == "clamp" and mlp.ent_coef == "auto_0.1"
+
+
+def test_a_model_saved_before_the_stabilisers_existed_loads_with_its_own_settings() -> None:
+    """experiments/results/robot_pretrain/sfm_seed0_model.zip was written by the previous format."""
+    path = Path(__file__).resolve().parents[1] / "experiments" / "results" / "robot_pretrain" / "sfm_seed0_model.zip"
+    model = IRRL.load(path)
+    assert model.actor_averaging == 0.0 and model.noise_correlation == 0.0
+    assert model.policy.actor_average is None and model.policy.obs_normalizer is None
+    assert model.actor.log_std_bound == "clamp"
+    env = _crowd(n_humans=2, max_humans=2)
+    model.set_env(env)
+    obs = env.reset(seed=0)[0]
+    action, _ = model.predict(obs, deterministic=True)
+    assert np.isfinite(action).all() and np.abs(action).max() > 0.0  # a trained residual, not the zero start

@@ -24,7 +24,7 @@ __all__ = [
     "zero_init_residual",
 ]
 
-# --- IRRL actor/critic pieces (actor_critic.py, owned by helper C): re-exported from its own __all__ ---
+# --- IRRL actor/critic pieces (actor_critic.py): re-exported from its own __all__ ---
 from sb3_irrl.policies import actor_critic as _actor_critic
 from sb3_irrl.policies.actor_critic import *  # noqa: F403
 

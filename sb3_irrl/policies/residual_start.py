@@ -13,7 +13,7 @@ deterministic residual exactly zero at initialisation:
 
 Without this start a randomly initialised residual can destroy a good base controller at the first step (a
 stock SAC on a goal-reaching task with a biased base fell from 0.98 success to 0 and had not recovered after
-30,000 steps, as reported in the project's issue 4). Use either the policy classes
+30,000 steps). Use either the policy classes
 (``SAC(ResidualSACPolicy, env, policy_kwargs=...)``) or :func:`zero_init_residual` on a freshly built model.
 Both only zero the mean layer; everything else keeps SB3's initialisation, and gradients still reach the zeroed
 layer (its input is the non-zero latent).
