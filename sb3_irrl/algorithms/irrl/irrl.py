@@ -304,6 +304,7 @@ class IRRL(OffPolicyAlgorithm):
             "critic",
             "_actor_params",
             "_critic_params",
+            "_average_params",
             "_pending",
             "_steppers",
             "_learn_callback",
