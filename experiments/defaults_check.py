@@ -100,7 +100,7 @@ def base_metrics(pedestrians: str, cases: int) -> tuple[dict[str, float], list[d
     return _metrics(evaluate_navigation(SocialForcePolicy(), env, cases)), []
 
 
-def summarize(folder: str) -> None:
+def summarize(folder: str, label: str = "IRRL defaults") -> None:
     import glob
 
     import matplotlib
@@ -129,7 +129,7 @@ def summarize(folder: str) -> None:
         finals = {k: np.array([r["final"][k] for r in chosen]) for k in ("success", "collision", "time", "return")}
         per_seed = ", ".join(f"{r['seed']}: {r['final']['success']:.3f} / {r['final']['collision']:.3f}" for r in chosen)
         lines.append(
-            f"| {ped} | IRRL defaults, final model | {len(chosen)} | {finals['success'].mean():.3f} ± "
+            f"| {ped} | {label}, final model | {len(chosen)} | {finals['success'].mean():.3f} ± "
             f"{finals['success'].std():.3f} | {finals['collision'].mean():.3f} ± {finals['collision'].std():.3f} | "
             f"{finals['time'].mean():.2f} | {finals['return'].mean():.3f} | {per_seed} |"
         )
@@ -137,7 +137,7 @@ def summarize(folder: str) -> None:
             ax.plot([p["episode"] for p in r["curve"]], [p["success"] for p in r["curve"]], label=f"seed {r['seed']}")
         ax.axhline(base_curve["success"], color="k", linestyle="--", label="SFM base")
         ax.axhline(base_curve["success"] - 0.05, color="k", linestyle=":", linewidth=0.8, label="base - 0.05")
-        ax.set_title(f"IRRL defaults, {ped.upper()} pedestrians (test cases 0-{curve_cases - 1})")
+        ax.set_title(f"{label}, {ped.upper()} pedestrians (test cases 0-{curve_cases - 1})")
         ax.set_xlabel("training episode")
         ax.set_ylabel("success (deterministic policy)")
         ax.set_ylim(0.0, 1.02)
@@ -161,16 +161,17 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--out", default=os.path.join("results", "defaults"))
     parser.add_argument("--summarize", metavar="FOLDER", default=None)
+    parser.add_argument("--label", default="IRRL defaults", help="the setting's name in the table and the figure")
     args = parser.parse_args()
     if args.summarize:
-        summarize(args.summarize)
+        summarize(args.summarize, args.label)
         return
     jobs = [(p, s) for s in args.seeds for p in args.pedestrians]
     fixed = (args.steps, args.every, args.curve_cases, args.final_cases, args.out)
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         for path in pool.map(run_one, *zip(*[(p, s, *fixed) for p, s in jobs], strict=True)):
             print("wrote", path, flush=True)
-    summarize(args.out)
+    summarize(args.out, args.label)
 
 
 if __name__ == "__main__":

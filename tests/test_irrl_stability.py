@@ -339,7 +339,7 @@ def test_gnn_policy_defaults_are_the_crowd_settings_and_mlp_keeps_avg() -> None:
     assert isinstance(model.actor_learning_rate, LinearSchedule)
     assert model.actor_lr_schedule(1.0) == pytest.approx(3e-4) and model.actor_lr_schedule(0.0) == 0.0
     assert model.learning_rate == CROWD_DEFAULTS["learning_rate"] and model.ent_coef == "auto_0.01"
-    assert model.noise_correlation == 0.9 and model.actor_averaging == 1e-4
+    assert model.noise_correlation == 0.9 and model.actor_averaging == 1e-4 and model.residual_penalty == 0.01
     assert model.policy.actor_average is not None and model.policy.obs_normalizer is not None
     assert model.actor.log_std_bound == "tanh" and model.critic.clip_action
     # the user's nested entries are merged over the defaults, not in place of them
@@ -347,14 +347,14 @@ def test_gnn_policy_defaults_are_the_crowd_settings_and_mlp_keeps_avg() -> None:
     mlp = IRRL("MlpPolicy", LinearTask())
     assert mlp.learning_rate == AVG_DEFAULTS["learning_rate"] and mlp.actor_learning_rate == 0.0063
     assert mlp.policy.actor_average is None and mlp.policy.obs_normalizer is None
-    assert mlp.actor.log_std_bound == "clamp" and mlp.ent_coef == "auto_0.1"
+    assert mlp.actor.log_std_bound == "clamp" and mlp.ent_coef == "auto_0.1" and mlp.residual_penalty == 0.0
 
 
 def test_a_model_saved_before_the_stabilisers_existed_loads_with_its_own_settings() -> None:
     """experiments/results/robot_pretrain/sfm_seed0_model.zip was written by the previous format."""
     path = Path(__file__).resolve().parents[1] / "experiments" / "results" / "robot_pretrain" / "sfm_seed0_model.zip"
     model = IRRL.load(path)
-    assert model.actor_averaging == 0.0 and model.noise_correlation == 0.0
+    assert model.actor_averaging == 0.0 and model.noise_correlation == 0.0 and model.residual_penalty == 0.0
     assert model.policy.actor_average is None and model.policy.obs_normalizer is None
     assert model.actor.log_std_bound == "clamp"
     env = _crowd(n_humans=2, max_humans=2)

@@ -108,7 +108,7 @@ def test_irrl_values_per_pedestrian_model():
     for human_policy in ("sfm", "orca"):
         kwargs = load_hyperparams("irrl", human_policy).model_kwargs()
         assert kwargs["learning_rate"] == pytest.approx(1e-3)
-        for key in ("ent_coef", "noise_correlation", "actor_averaging", "policy_kwargs"):
+        for key in ("ent_coef", "noise_correlation", "actor_averaging", "residual_penalty", "policy_kwargs"):
             assert kwargs[key] == CROWD_DEFAULTS[key], key
         # the actor's decaying rate is left to IRRL's default (rl-zoo3 cannot express it for this key)
         assert "actor_learning_rate" not in kwargs

@@ -21,19 +21,22 @@ AVG_DEFAULTS: dict[str, Any] = {
     "ent_coef": "auto_0.1",
     "noise_correlation": 0.0,
     "actor_averaging": 0.0,
+    "residual_penalty": 0.0,
     "policy_kwargs": {},
 }
 
 #: The residual crowd-navigation settings (GNNPolicy): a slower actor than critic whose rate decays linearly to 0
 #: over ``learn()``'s budget, Adam's usual momentum, a soft log-std bound, online input normalization, a critic whose
-#: GATv2 readout cannot attend only to the robot, temporally correlated exploration, and an averaged actor for
-#: deployment (measured: docs/results.md).
+#: GATv2 readout cannot attend only to the robot, temporally correlated exploration, a weak L2 pull of the residual
+#: toward the base (it stops the drift away from good policies) and an averaged actor for deployment
+#: (measured: docs/results.md).
 CROWD_DEFAULTS: dict[str, Any] = {
     "learning_rate": 1e-3,
     "actor_learning_rate": LinearSchedule(3e-4, 0.0, 1.0),
     "ent_coef": "auto_0.01",
     "noise_correlation": 0.9,
     "actor_averaging": 1e-4,
+    "residual_penalty": 0.01,
     "policy_kwargs": {
         "log_std_init": -2.0,
         "log_std_min": -5.0,

@@ -115,7 +115,7 @@ class IRRL(OffPolicyAlgorithm):
     :param residual_penalty: ``lambda`` of an L2 penalty ``lambda * ||a||^2`` on the executed ``[-1, 1]`` action
         added to the actor loss (the residual with ``GNNPolicy``, the whole action otherwise): a pull toward the
         base controller that outweighs a critic's action gradient where it is only noise, so the residual does
-        not random-walk; not in the IRRL paper; 0 (default) disables it
+        not random-walk; not in the IRRL paper; 0 disables it; default: the policy's (AVG 0, crowd 0.01)
     :param noise_correlation: ``rho`` of temporally correlated exploration: the standard normal noise of the
         reparameterised sample follows ``eps_t = rho * eps_{t-1} + sqrt(1 - rho^2) * xi_t`` within an episode
         (``eps_0 = xi_0``), so each step's action still has the policy's distribution and log-probability, but
@@ -160,7 +160,7 @@ class IRRL(OffPolicyAlgorithm):
         ent_coef: str | float | None = None,
         target_entropy: str | float = "auto",
         critic_burn_in: int = 0,
-        residual_penalty: float = 0.0,
+        residual_penalty: float | None = None,
         noise_correlation: float | None = None,
         actor_averaging: float | None = None,
         td_min_variance: float = 1e-8,
@@ -179,12 +179,13 @@ class IRRL(OffPolicyAlgorithm):
         if not _init_setup_model:
             # SB3's load() builds the object this way, then restores the saved attributes: options that files
             # written before they existed lack must take the value those files were trained with (off)
-            defaults.update(noise_correlation=0.0, actor_averaging=0.0, policy_kwargs={})
+            defaults.update(noise_correlation=0.0, actor_averaging=0.0, residual_penalty=0.0, policy_kwargs={})
         learning_rate = defaults["learning_rate"] if learning_rate is None else learning_rate
         actor_learning_rate = defaults["actor_learning_rate"] if actor_learning_rate is None else actor_learning_rate
         ent_coef = defaults["ent_coef"] if ent_coef is None else ent_coef
         noise_correlation = defaults["noise_correlation"] if noise_correlation is None else noise_correlation
         actor_averaging = defaults["actor_averaging"] if actor_averaging is None else actor_averaging
+        residual_penalty = defaults["residual_penalty"] if residual_penalty is None else residual_penalty
         policy_kwargs = merge_policy_kwargs(defaults["policy_kwargs"], policy_kwargs)
         super().__init__(
             policy,

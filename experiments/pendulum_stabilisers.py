@@ -1,0 +1,53 @@
+"""IRRL with ``MlpPolicy`` on Pendulum-v1: AVG's defaults against the crowd task's stabilisers.
+
+    python experiments/pendulum_stabilisers.py --setting avg --seed 0
+    python experiments/pendulum_stabilisers.py --setting stabilisers --seed 0
+
+Both normalize rewards with ``VecNormalize``; ``avg`` also its observations, ``stabilisers`` uses the policy's own
+input normalization instead, with the tanh log-std bound in [-5, 2], the averaged actor (tau 1e-4) and the
+actor rate 0.0063 decaying linearly to 0. Prints the mean return of the last 10 training episodes (30,000 steps).
+"""
+
+import argparse
+import json
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.utils import LinearSchedule
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_irrl import IRRL
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--setting", choices=["avg", "stabilisers"], default="avg")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--steps", type=int, default=30_000)
+    args = parser.parse_args()
+    th.set_num_threads(1)
+    stabilisers = args.setting == "stabilisers"
+    venv = make_vec_env("Pendulum-v1", n_envs=1, seed=args.seed)
+    env = VecNormalize(venv, norm_obs=not stabilisers, norm_reward=True)
+    kwargs: dict = {}
+    if stabilisers:
+        kwargs = {
+            "actor_averaging": 1e-4,
+            "actor_learning_rate": LinearSchedule(0.0063, 0.0, 1.0),
+            "policy_kwargs": {
+                "log_std_bound": "tanh",
+                "log_std_min": -5.0,
+                "log_std_max": 2.0,
+                "log_std_init": 0.0,
+                "normalize_inputs": True,
+            },
+        }
+    model = IRRL("MlpPolicy", env, seed=args.seed, **kwargs)
+    model.learn(args.steps)
+    returns = env.venv.envs[0].get_episode_rewards()  # type: ignore[attr-defined]
+    print(json.dumps({"setting": args.setting, "seed": args.seed, "last10_return": float(np.mean(returns[-10:]))}))
+
+
+if __name__ == "__main__":
+    main()
