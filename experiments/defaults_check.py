@@ -91,13 +91,13 @@ def run_one(pedestrians: str, seed: int, steps: int, every: int, curve_cases: in
     return path
 
 
-def base_metrics(pedestrians: str, cases: int) -> tuple[dict[str, float], list[dict[str, float]]]:
+def base_metrics(pedestrians: str, cases: int) -> dict[str, float]:
     from sb3_irrl.controllers import SocialForcePolicy
     from sb3_irrl.envs import CrowdNavEnv
     from sb3_irrl.evaluation import evaluate_navigation
 
     env = CrowdNavEnv(human_policy=pedestrians)
-    return _metrics(evaluate_navigation(SocialForcePolicy(), env, cases)), []
+    return _metrics(evaluate_navigation(SocialForcePolicy(), env, cases))
 
 
 def summarize(folder: str, label: str = "IRRL defaults") -> None:
@@ -119,9 +119,9 @@ def summarize(folder: str, label: str = "IRRL defaults") -> None:
     fig, axes = plt.subplots(1, len(peds), figsize=(6 * len(peds), 4), squeeze=False)
     for ax, ped in zip(axes[0], peds, strict=True):
         chosen = sorted((r for r in runs if r["pedestrians"] == ped), key=lambda r: r["seed"])
-        base, _ = base_metrics(ped, 500)
+        base = base_metrics(ped, 500)
         curve_cases = 100
-        base_curve, _ = base_metrics(ped, curve_cases)
+        base_curve = base_metrics(ped, curve_cases)
         lines.append(
             f"| {ped} | SFM base | - | {base['success']:.3f} | {base['collision']:.3f} | {base['time']:.2f} | "
             f"{base['return']:.3f} | |"

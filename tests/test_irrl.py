@@ -14,6 +14,7 @@ import pytest
 import torch as th
 import torch.nn.functional as F
 from gymnasium.wrappers import TimeLimit
+from irrl_state import assert_same_state, learner_state
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
@@ -355,32 +356,6 @@ def test_fresh_model_acts_zero_deterministically() -> None:
 
 
 # ------------------------------------------------------------------------------------------------ save/load
-def _state(model: IRRL) -> dict[str, Any]:
-    state: dict[str, Any] = {f"policy.{k}": v.clone() for k, v in model.policy.state_dict().items()}
-    for name, opt in (
-        ("actor", model.actor.optimizer),
-        ("critic", model.critic.optimizer),
-        ("alpha", model.ent_coef_optimizer),
-    ):
-        assert opt is not None
-        for i, st in enumerate(opt.state_dict()["state"].values()):
-            for key, value in st.items():
-                state[f"{name}.opt.{i}.{key}"] = value.clone()
-    state["log_alpha"] = model.log_ent_coef.detach().clone()  # type: ignore[union-attr]
-    state["td"] = model.td_scaler.state_dict()
-    state["counters"] = (model.num_timesteps, model._n_updates, model.episode_return)
-    return state
-
-
-def _assert_same_state(a: dict[str, Any], b: dict[str, Any]) -> None:
-    assert a.keys() == b.keys()
-    for key in a:
-        if isinstance(a[key], th.Tensor):
-            assert th.equal(a[key], b[key]), key
-        else:
-            assert a[key] == b[key], key
-
-
 @pytest.mark.parametrize("noise_correlation", [0.0, 0.8])
 def test_save_load_continues_exactly(tmp_path: Path, noise_correlation: float) -> None:
     def make() -> gym.Env:
@@ -392,17 +367,17 @@ def test_save_load_continues_exactly(tmp_path: Path, noise_correlation: float) -
     assert model.td_scaler.return_sq.count > 1 and model.td_scaler.sigma != 1.0
     model.save(tmp_path / "irrl.zip")
     loaded = IRRL.load(tmp_path / "irrl.zip", env=make())
-    _assert_same_state(_state(model), _state(loaded))
+    assert_same_state(learner_state(model), learner_state(loaded))
     for m in (model, loaded):
         m._last_obs = None  # type: ignore[assignment]  # both restart from a fresh, equally seeded episode
         m.set_random_seed(11)
         m.learn(200, reset_num_timesteps=False)
-    after, after_loaded = _state(model), _state(loaded)
-    _assert_same_state(after, after_loaded)
+    after, after_loaded = learner_state(model), learner_state(loaded)
+    assert_same_state(after, after_loaded)
     assert after["counters"][0] == 500 and after["counters"][1] == 500
     # and the state did move: the continuation is not trivially equal
     fresh = IRRL("MlpPolicy", make(), **kwargs)  # type: ignore[arg-type]
-    assert not th.equal(after["policy.actor.mu.weight"], _state(fresh)["policy.actor.mu.weight"])
+    assert not th.equal(after["policy.actor.mu.weight"], learner_state(fresh)["policy.actor.mu.weight"])
 
 
 class NoiseRecorder(BaseCallback):
@@ -488,8 +463,8 @@ def test_determinism_under_a_seed() -> None:
     for seed in (7, 7, 8):
         model = IRRL("MlpPolicy", toy(terminate_prob=0.1), seed=seed, policy_kwargs={"net_arch": [16, 16]})
         model.learn(250)
-        states.append(_state(model))
-    _assert_same_state(states[0], states[1])
+        states.append(learner_state(model))
+    assert_same_state(states[0], states[1])
     assert not th.equal(states[0]["policy.actor.mu.weight"], states[2]["policy.actor.mu.weight"])
 
 

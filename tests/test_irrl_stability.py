@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from irrl_state import assert_same_state, learner_state
 
 from sb3_irrl import IRRL
 from sb3_irrl.common.normalization import InputNormalizer, WelfordStatistics
@@ -280,28 +281,6 @@ def test_unclipped_critic_action_is_the_literal_sum() -> None:
 
 
 # -------------------------------------------------------------------------------------------------- save/load
-def _learner_state(model: IRRL) -> dict[str, Any]:
-    state: dict[str, Any] = {f"policy.{k}": v.clone() for k, v in model.policy.state_dict().items()}
-    for name, opt in (("actor", model.actor.optimizer), ("critic", model.critic.optimizer)):
-        for i, st in enumerate(opt.state_dict()["state"].values()):
-            for key, value in st.items():
-                state[f"{name}.{i}.{key}"] = value.clone()
-    state["log_alpha"] = model.log_ent_coef.detach().clone()  # type: ignore[union-attr]
-    state["td"] = repr(model.td_scaler.state_dict())
-    state["noise"] = None if model.exploration_noise is None else model.exploration_noise.clone()
-    state["counters"] = (model.num_timesteps, model._n_updates, model.episode_return)
-    return state
-
-
-def _assert_same(a: dict[str, Any], b: dict[str, Any]) -> None:
-    assert a.keys() == b.keys()
-    for key in a:
-        if isinstance(a[key], th.Tensor):
-            assert th.equal(a[key], b[key]), key
-        else:
-            assert a[key] == b[key], key
-
-
 def test_every_stabiliser_is_saved_and_continues_exactly(tmp_path: Path) -> None:
     kwargs: dict[str, Any] = {
         "seed": 4,
@@ -316,12 +295,12 @@ def test_every_stabiliser_is_saved_and_continues_exactly(tmp_path: Path) -> None
     assert loaded.policy.actor_average is not None and loaded.policy.obs_normalizer is not None
     assert loaded.actor.obs_normalizer is loaded.policy.obs_normalizer
     assert loaded.policy.actor_average.obs_normalizer is loaded.policy.obs_normalizer
-    _assert_same(_learner_state(model), _learner_state(loaded))
+    assert_same_state(learner_state(model), learner_state(loaded))
     for m in (model, loaded):
         m._last_obs = None  # type: ignore[assignment]  # both restart from an equally seeded episode
         m.set_random_seed(7)
         m.learn(80, reset_num_timesteps=False)
-    _assert_same(_learner_state(model), _learner_state(loaded))
+    assert_same_state(learner_state(model), learner_state(loaded))
     assert float(model.policy.obs_normalizer.stats["robot"].count) == 200  # type: ignore[union-attr]
 
 

@@ -166,36 +166,17 @@ class InputNormalizer(nn.Module):
             assert isinstance(stats, WelfordStatistics)
             inv_std = stats.var.clamp_min(self.min_variance).rsqrt()
             self._affine[key] = (stats.mean.to(torch.float32), inv_std.to(torch.float32))
-        # On the CPU, per-step updates work on NumPy views of the statistics and of these affine tensors, in place
-        self._views: dict[str, tuple[np.ndarray, ...]] | None = None
+        # On the CPU the forward pass's affine tensors are rewritten in place through NumPy views after an update
+        self._views: dict[str, tuple[np.ndarray, np.ndarray]] | None = None
         if all(stats.mean.device.type == "cpu" for stats in self.stats.values()):
-            self._views = {}
-            for key, stats in self.stats.items():
-                assert isinstance(stats, WelfordStatistics)
-                mean32, inv_std32 = self._affine[key]
-                self._views[key] = (
-                    stats.count.numpy(),
-                    stats.mean.numpy(),
-                    stats.m2.numpy(),
-                    mean32.numpy(),
-                    inv_std32.numpy(),
-                )
+            self._views = {key: (mean32.numpy(), inv_std32.numpy()) for key, (mean32, inv_std32) in self._affine.items()}
 
-    def _update_numpy(self, key: str, batch: np.ndarray) -> None:
-        # WelfordStatistics.update_batch and _refresh fused for the CPU hot path
-        n = batch.shape[0]
-        if n == 0:
-            return
+    def _refresh_views(self, key: str) -> None:
         assert self._views is not None
-        count, mean, m2, mean32, inv_std32 = self._views[key]
-        batch = batch.astype(np.float64)
-        batch_mean = batch.mean(0) if n > 1 else batch[0]
-        total = count + n
-        delta = batch_mean - mean
-        m2 += np.square(batch - batch_mean).sum(0) + np.square(delta) * (count * n / total)
-        mean += delta * (n / total)
-        count[...] = total
-        var = m2 / (total - 1.0) if total >= 2 else np.ones_like(m2)
+        stats = self.stats[key]
+        assert isinstance(stats, WelfordStatistics)
+        mean, var = stats.numpy_mean_var()
+        mean32, inv_std32 = self._views[key]
         mean32[...] = mean
         inv_std32[...] = 1.0 / np.sqrt(np.maximum(var, self.min_variance))
 
@@ -231,10 +212,9 @@ class InputNormalizer(nn.Module):
                 rows = value.reshape(-1, value.shape[-1])[valid]
             else:
                 rows = value.reshape(-1, *stats.mean.shape)
+            stats.update_batch(rows)
             if fast:
-                self._update_numpy(key, rows)
-            else:
-                stats.update_batch(rows)
+                self._refresh_views(key)
         if not fast:
             self._refresh()
 
