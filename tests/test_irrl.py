@@ -20,7 +20,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 
 from sb3_irrl import IRRL
-from sb3_irrl.policies.actor_critic import QCritic, SquashedGaussianActor, clip_norm_torch, squashed_gaussian_log_prob
+from sb3_irrl.algorithms.irrl.actor_critic import QCritic, SquashedGaussianActor, clip_norm_torch, squashed_gaussian_log_prob
 
 th.set_num_threads(1)
 

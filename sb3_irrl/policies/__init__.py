@@ -1,6 +1,8 @@
-"""Policies and network pieces: the GATv2 crowd encoder, residual-start policies for stock SB3, IRRL actor/critic."""
+"""Policies and network pieces: the GATv2 crowd encoder and the residual-start policies for stock SB3.
 
-# --- crowd encoder and residual start for stock SB3 (gatv2.py, extractors.py, residual_start.py) ---
+IRRL's actor and critic live with IRRL (:mod:`sb3_irrl.algorithms.irrl.actor_critic`).
+"""
+
 from sb3_irrl.policies.extractors import CrowdMLPExtractor, GATv2Extractor, NodeTypeEmbedding, check_crowd_space
 from sb3_irrl.policies.gatv2 import DenseGATv2Conv
 from sb3_irrl.policies.residual_start import (
@@ -23,9 +25,3 @@ __all__ = [
     "last_linear",
     "zero_init_residual",
 ]
-
-# --- IRRL actor/critic pieces (actor_critic.py): re-exported from its own __all__ ---
-from sb3_irrl.policies import actor_critic as _actor_critic
-from sb3_irrl.policies.actor_critic import *  # noqa: F403
-
-__all__ += list(_actor_critic.__all__)

@@ -1,10 +1,6 @@
 """Incremental Residual Reinforcement Learning (IRRL) as a Stable-Baselines3 algorithm."""
 
 import math
-import signal
-import threading
-from collections.abc import Callable
-from types import FrameType
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -18,11 +14,12 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
 from stable_baselines3.common.utils import FloatSchedule
 
+from sb3_irrl.algorithms.irrl.actor_critic import QCritic, SquashedGaussianActor, squashed_gaussian_log_prob
 from sb3_irrl.algorithms.irrl.defaults import defaults_for, merge_policy_kwargs
 from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
 from sb3_irrl.algorithms.irrl.policies import GNNPolicy, IRRLPolicy, MlpPolicy, MultiInputPolicy
+from sb3_irrl.common.interrupt import defer_sigint
 from sb3_irrl.common.td_scaling import ScaleTDError
-from sb3_irrl.policies.actor_critic import QCritic, SquashedGaussianActor, squashed_gaussian_log_prob
 
 SelfIRRL = TypeVar("SelfIRRL", bound="IRRL")
 
@@ -309,7 +306,6 @@ class IRRL(OffPolicyAlgorithm):
             "_pending",
             "_steppers",
             "_learn_callback",
-            "_previous_sigint_handler",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
@@ -561,21 +557,8 @@ class IRRL(OffPolicyAlgorithm):
         self._learn_callback: BaseCallback | None = callback
         return total_timesteps, callback
 
-    def _install_sigint_handler(self) -> bool:
-        if threading.current_thread() is not threading.main_thread():
-            return False
-        previous = signal.getsignal(signal.SIGINT)
-        if previous is not signal.default_int_handler:
-            return False  # someone else handles Ctrl-C: leave it alone
-
-        def handler(signum: int, frame: FrameType | None) -> None:
-            if self._interrupt_requested:  # second Ctrl-C: stop now
-                raise KeyboardInterrupt
-            self._interrupt_requested = True
-
-        self._previous_sigint_handler: Callable[..., Any] | int | None = previous
-        signal.signal(signal.SIGINT, handler)
-        return True
+    def _request_interrupt(self) -> None:
+        self._interrupt_requested = True
 
     def learn(
         self: SelfIRRL,
@@ -606,16 +589,16 @@ class IRRL(OffPolicyAlgorithm):
         if self.flush_denormal:
             th.set_flush_denormal(True)
         self._interrupt_requested = False
-        installed = self._install_sigint_handler()
         try:
-            super().learn(
-                total_timesteps=int(total_timesteps),
-                callback=callback,
-                log_interval=log_interval,
-                tb_log_name=tb_log_name,
-                reset_num_timesteps=reset_num_timesteps,
-                progress_bar=progress_bar,
-            )
+            with defer_sigint(self._request_interrupt):
+                super().learn(
+                    total_timesteps=int(total_timesteps),
+                    callback=callback,
+                    log_interval=log_interval,
+                    tb_log_name=tb_log_name,
+                    reset_num_timesteps=reset_num_timesteps,
+                    progress_bar=progress_bar,
+                )
         except KeyboardInterrupt:
             self._pending = None
             if self.verbose >= 1:
@@ -624,8 +607,6 @@ class IRRL(OffPolicyAlgorithm):
             if callback_obj is not None:
                 callback_obj.on_training_end()
         finally:
-            if installed:
-                signal.signal(signal.SIGINT, self._previous_sigint_handler)
             self._interrupt_requested = False
             self._learn_callback = None
         return self

@@ -23,8 +23,8 @@ from stable_baselines3.common.torch_layers import (
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
+from sb3_irrl.algorithms.irrl.actor_critic import QCritic, SquashedGaussianActor
 from sb3_irrl.common.normalization import InputNormalizer
-from sb3_irrl.policies.actor_critic import QCritic, SquashedGaussianActor
 
 __all__ = ["GNNPolicy", "IRRLPolicy", "MlpPolicy", "MultiInputPolicy"]
 
@@ -60,7 +60,7 @@ class IRRLPolicy(BasePolicy):
     :param critic_lookahead: seconds of the critic's one-step lookahead (``QCritic(lookahead_dt=...)``: the
         crowd is encoded as it would be after executing the action; not in the paper), or None
     :param log_std_bound: ``"clamp"`` (hard) or ``"tanh"`` (soft) bound of the actor's log-std
-        (:class:`~sb3_irrl.policies.actor_critic.SquashedGaussianActor`)
+        (:class:`~sb3_irrl.algorithms.irrl.actor_critic.SquashedGaussianActor`)
     :param normalize_inputs: online normalization of the encoders' inputs
         (:class:`~sb3_irrl.common.normalization.InputNormalizer`, one instance shared by actor and critic, updated
         by IRRL with each observation it acts on while learning): the whole Box observation, or every Dict key but

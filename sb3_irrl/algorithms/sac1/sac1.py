@@ -9,8 +9,8 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.sac.policies import SACPolicy
 
-from sb3_irrl.algorithms.sac1.incremental import INCREMENTAL_SETTINGS, LatestTransitionMixin
 from sb3_irrl.algorithms.sac1.policies import CnnPolicy, GNNPolicy, MlpPolicy, MultiInputPolicy
+from sb3_irrl.common.incremental import INCREMENTAL_SETTINGS, LatestTransitionMixin
 
 SelfSAC1 = TypeVar("SelfSAC1", bound="SAC1")
 

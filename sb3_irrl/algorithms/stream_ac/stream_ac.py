@@ -24,6 +24,7 @@ from sb3_irrl.algorithms.stream_ac.policies import (
     gaussian_log_prob,
 )
 from sb3_irrl.common.obgd import ObGD
+from sb3_irrl.common.single_env import check_single_env
 
 SelfStreamAC = TypeVar("SelfStreamAC", bound="StreamAC")
 
@@ -165,11 +166,7 @@ class StreamAC(BaseAlgorithm):
 
     @staticmethod
     def _check_single_env(env: VecEnv | None) -> None:
-        if env is not None and env.num_envs != 1:
-            raise ValueError(
-                f"StreamAC learns from one stream of experience: it needs exactly one environment, got a VecEnv with "
-                f"{env.num_envs} environments (use n_envs=1)"
-            )
+        check_single_env(env, "StreamAC", "learns from one stream of experience")
 
     def set_env(self, env: GymEnv, force_reset: bool = True) -> None:
         """Set a new environment (one environment only), see :meth:`BaseAlgorithm.set_env`."""

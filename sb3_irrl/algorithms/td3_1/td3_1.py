@@ -11,8 +11,8 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.td3.policies import TD3Policy
 
-from sb3_irrl.algorithms.sac1.incremental import INCREMENTAL_SETTINGS, LatestTransitionMixin
 from sb3_irrl.algorithms.td3_1.policies import CnnPolicy, GNNPolicy, MlpPolicy, MultiInputPolicy
+from sb3_irrl.common.incremental import INCREMENTAL_SETTINGS, LatestTransitionMixin
 
 SelfTD3_1 = TypeVar("SelfTD3_1", bound="TD3_1")
 
