@@ -1,11 +1,12 @@
 """The methods of the paper's Table I: name -> how to build the model and its environments.
 
-Hyperparameters come from the packaged rl-zoo3 files through :func:`sb3_irrl.zoo.load_hyperparams` (one source
-of truth for ``sb3-irrl-zoo`` and ``sb3-irrl train/benchmark``). Every learning method except the ablation learns a
-residual on the SFM base controller (``ResidualActionWrapper`` as configured in the zoo file); ``sfm`` is the base
-controller itself (no training) and ``irrl_no_residual`` is the paper's ablation: IRRL's ``MultiInputPolicy`` on
-the plain ``CrowdNavEnv`` (no base action, the policy's action is the velocity command), with the same GATv2 crowd
-encoder and the same hyperparameters as ``irrl``.
+Hyperparameters come from the packaged rl-zoo3 files through
+:func:`sb3_irrl.experiments.hyperparams.load_hyperparams` (one source of truth for ``sb3-irrl-zoo`` and
+``sb3-irrl train/benchmark``). Every learning method except the ablation learns a residual on the SFM base
+controller (``ResidualActionWrapper`` as configured in the zoo file); ``sfm`` is the base controller itself (no
+training) and ``irrl_no_residual`` is the paper's ablation: IRRL's ``MultiInputPolicy`` on the plain
+``CrowdNavEnv`` (no base action, the policy's action is the velocity command), with the same GATv2 crowd encoder
+and the same hyperparameters as ``irrl``.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from sb3_irrl.zoo import ZooHyperparams
+    from sb3_irrl.experiments.hyperparams import ZooHyperparams
 
 __all__ = [
     "METHODS",
@@ -109,7 +110,7 @@ def _merge(base: dict[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]
 
 def hyperparams(method: Method, pedestrians: str, config: str | None = None) -> ZooHyperparams:
     """The zoo entry of ``method`` for ``pedestrians`` (``config``: another YAML file in the zoo format)."""
-    from sb3_irrl.zoo import load_hyperparams
+    from sb3_irrl.experiments.hyperparams import load_hyperparams
 
     if method.algo is None:
         raise ValueError(f"method {method.name!r} does not learn: it has no hyperparameters")
@@ -122,6 +123,7 @@ def build_envs(
     *,
     config: str | None = None,
     wrapper_overrides: Mapping[str, Any] | None = None,
+    hp: ZooHyperparams | None = None,
 ) -> gym.Env:
     """One environment of ``method`` (training or evaluation, without ``Monitor``): the zoo's residual env, the plain
     circle crossing for the ablation, the plain ``CrowdNavEnv(human_policy=pedestrians, robot_visible=True)`` for ``sfm``.
@@ -130,6 +132,7 @@ def build_envs(
     :param pedestrians: ``"sfm"`` or ``"orca"``
     :param config: zoo YAML file replacing the packaged one
     :param wrapper_overrides: replace residual-wrapper arguments (e.g. ``residual_scale``)
+    :param hp: the run's zoo entry, already read (default: read it from ``config``)
     """
     import gymnasium as gym
 
@@ -138,7 +141,8 @@ def build_envs(
         from sb3_irrl.envs import CrowdNavEnv
 
         return CrowdNavEnv(human_policy=pedestrians, robot_visible=True)  # type: ignore[arg-type]
-    hp = hyperparams(method, pedestrians, config)
+    if hp is None:
+        hp = hyperparams(method, pedestrians, config)
     if method.residual:
         return hp.make_env(dict(wrapper_overrides or {}))
     if wrapper_overrides:
@@ -158,6 +162,7 @@ def build_model(
     overrides: Mapping[str, Any] | None = None,
     tensorboard_log: str | None = None,
     verbose: int = 0,
+    hp: ZooHyperparams | None = None,
 ) -> BaseAlgorithm:
     """A fresh model of ``method`` on ``env`` with the zoo's hyperparameters.
 
@@ -169,8 +174,10 @@ def build_model(
     :param overrides: constructor arguments replacing those of the config (``policy_kwargs`` merged key by key)
     :param tensorboard_log: TensorBoard folder or ``None``
     :param verbose: SB3 verbosity
+    :param hp: the run's zoo entry, already read (default: read it from ``config``)
     """
-    hp = hyperparams(method, pedestrians, config)
+    if hp is None:
+        hp = hyperparams(method, pedestrians, config)
     kwargs = _merge(hp.model_kwargs(), overrides or {})
     kwargs["policy_kwargs"] = copy.deepcopy(kwargs.get("policy_kwargs") or {})  # SB3 extends the dict it is given
     policy: Any = hp.policy
@@ -226,13 +233,13 @@ def load_model(method: Method, path: str, device: str = "cpu") -> Any:
     :param device: torch device
     :return: the model, or a :class:`NormalizedPolicy` around it
     """
-    from sb3_irrl.zoo import ZOO_ALGOS
+    from sb3_irrl.algorithms.stock import ALGORITHMS
 
     if method.algo is None:
         raise ValueError(f"method {method.name!r} does not learn: there is no model to load")
     if not os.path.isfile(path):
         raise ValueError(f"model file {path!r} does not exist")
-    model = ZOO_ALGOS[method.algo].load(path, device=device)
+    model = ALGORITHMS[method.algo].load(path, device=device)
     stats = normalize_stats_path(path)
     if os.path.isfile(stats):
         import pickle

@@ -32,7 +32,7 @@ import sys
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -46,6 +46,9 @@ from sb3_irrl.experiments.methods import (
     hyperparams,
     normalize_stats_path,
 )
+
+if TYPE_CHECKING:
+    from sb3_irrl.experiments.hyperparams import ZooHyperparams
 
 __all__ = ["RUN_FORMAT", "RunInterrupted", "RunSpec", "clear_run", "read_json", "run_experiment", "run_status", "write_json"]
 
@@ -315,8 +318,9 @@ def _copy_model_files(source_zip: str, target_zip: str) -> None:
 class _Trainer:
     """The state of one training run (also what a checkpoint holds)."""
 
-    def __init__(self, spec: RunSpec, log: Callable[[str], None]) -> None:
+    def __init__(self, spec: RunSpec, log: Callable[[str], None], hp: ZooHyperparams) -> None:
         self.spec = spec
+        self.hp = hp
         self.method = spec.method_info
         self.log = log
         self.episodes = 0
@@ -446,7 +450,7 @@ class _Trainer:
                 f"the checkpoint in {self.spec.run_dir} was made with other settings ({state['budget']}); "
                 "remove the folder or choose another output folder"
             )
-        algo_class = hyperparams(self.method, self.spec.pedestrians, self.spec.config).algo_class
+        algo_class = self.hp.algo_class
         model_path = os.path.join(checkpoint, "model.zip")
         stats = normalize_stats_path(model_path)
         if os.path.isfile(stats):
@@ -521,15 +525,13 @@ class _Trainer:
         from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
         spec = self.spec
-        hp = hyperparams(self.method, spec.pedestrians, spec.config)
+        hp = self.hp
 
         def make_train_env() -> Any:
-            return Monitor(
-                build_envs(self.method, spec.pedestrians, config=spec.config, wrapper_overrides=spec.wrapper_kwargs)
-            )
+            return Monitor(build_envs(self.method, spec.pedestrians, wrapper_overrides=spec.wrapper_kwargs, hp=hp))
 
         env: Any = DummyVecEnv([make_train_env])
-        self.eval_env = build_envs(self.method, spec.pedestrians, config=spec.config, wrapper_overrides=spec.wrapper_kwargs)
+        self.eval_env = build_envs(self.method, spec.pedestrians, wrapper_overrides=spec.wrapper_kwargs, hp=hp)
         checkpoint = _latest_checkpoint(spec.run_dir)
         if checkpoint is not None:
             self.restore(checkpoint, env)
@@ -544,10 +546,10 @@ class _Trainer:
                 env,
                 pedestrians=spec.pedestrians,
                 seed=spec.seed,
-                config=spec.config,
                 overrides=spec.hyperparams,
                 tensorboard_log=tensorboard_log,
                 verbose=1 if spec.verbose >= 2 else 0,
+                hp=hp,
             )
         self.model._update_current_progress_remaining = self._progress_hook
         self._progress_hook(0, 0)
@@ -610,11 +612,10 @@ def _versions() -> dict[str, str]:
     }
 
 
-def _config_record(spec: RunSpec) -> dict[str, Any]:
+def _config_record(spec: RunSpec, hp: ZooHyperparams | None) -> dict[str, Any]:
     method = spec.method_info
     record: dict[str, Any] = {"budget": spec.budget(), "label": method.label, "algo": method.algo, "residual": method.residual}
-    if method.algo is not None:
-        hp = hyperparams(method, spec.pedestrians, spec.config)
+    if hp is not None:
         record.update(
             {
                 "zoo_config": str(hp.config),
@@ -696,13 +697,14 @@ def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, forc
         return dict(read_json(os.path.join(spec.run_dir, "run.json")))
     os.makedirs(spec.run_dir, exist_ok=True)
     wall = time.perf_counter()
+    hp = hyperparams(spec.method_info, spec.pedestrians, spec.config) if spec.method_info.learns else None  # read once
     header = {
         "format": RUN_FORMAT,
         "method": spec.method,
         "label": spec.method_info.label,
         "pedestrians": spec.pedestrians,
         "seed": spec.seed,
-        "config": _config_record(spec),
+        "config": _config_record(spec, hp),
     }
     if spec.method_info.algo is None:
         record = {**header, **_run_base(spec, log)}
@@ -711,7 +713,8 @@ def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, forc
 
     from sb3_irrl.evaluation import evaluate_navigation
 
-    trainer = _Trainer(spec, log)
+    assert hp is not None
+    trainer = _Trainer(spec, log, hp)
     trainer.build()
     trainer.write_progress("training")
     trainer.train()

@@ -6,6 +6,7 @@ IRRL's actor and critic live with IRRL (:mod:`sb3_irrl.algorithms.irrl.actor_cri
 from sb3_irrl.policies.extractors import CrowdMLPExtractor, GATv2Extractor, NodeTypeEmbedding, check_crowd_space
 from sb3_irrl.policies.gatv2 import DenseGATv2Conv
 from sb3_irrl.policies.residual_start import (
+    GNNActorCriticPolicy,
     ResidualActorCriticPolicy,
     ResidualSACPolicy,
     ResidualTD3Policy,
@@ -17,6 +18,7 @@ __all__ = [
     "CrowdMLPExtractor",
     "DenseGATv2Conv",
     "GATv2Extractor",
+    "GNNActorCriticPolicy",
     "NodeTypeEmbedding",
     "ResidualActorCriticPolicy",
     "ResidualSACPolicy",

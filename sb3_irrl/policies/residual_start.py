@@ -22,6 +22,7 @@ layer (its input is the non-zero latent).
 from typing import Any
 
 import torch
+from gymnasium import spaces
 from stable_baselines3.common.policies import ActorCriticPolicy, MultiInputActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import Schedule
@@ -33,7 +34,10 @@ from stable_baselines3.td3.policies import MultiInputPolicy as TD3MultiInputPoli
 from stable_baselines3.td3.policies import TD3Policy
 from torch import nn
 
+from sb3_irrl.policies.extractors import GATv2Extractor
+
 __all__ = [
+    "GNNActorCriticPolicy",
     "ResidualActorCriticPolicy",
     "ResidualSACPolicy",
     "ResidualTD3Policy",
@@ -129,3 +133,22 @@ class ResidualActorCriticPolicy(MultiInputActorCriticPolicy):
         if not isinstance(self.action_net, nn.Linear):
             raise ValueError("ResidualActorCriticPolicy needs a Box action space (Gaussian action_net)")
         _zero_linear(self.action_net)
+
+
+class GNNActorCriticPolicy(ResidualActorCriticPolicy):
+    """
+    PPO/A2C policy for the residual crowd environment: :class:`ResidualActorCriticPolicy`
+    (Gaussian mean layer zeroed, so the deterministic residual starts at exactly 0) with the GATv2 crowd encoder
+    (:class:`sb3_irrl.policies.GATv2Extractor`, features = crowd feature + base action) as the default features
+    extractor. All other parameters are those of SB3's ``MultiInputActorCriticPolicy``, passed by keyword.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Space,
+        lr_schedule: Schedule,
+        **kwargs: Any,
+    ) -> None:
+        kwargs.setdefault("features_extractor_class", GATv2Extractor)
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
