@@ -12,8 +12,8 @@ Sub-commands are registered in :data:`SUBCOMMANDS` (name -> function adding its 
 Example::
 
     sb3-irrl baselines --episodes 500
-    sb3-irrl baselines --controllers sfm --crowds orca --columns success collision timeout time return --format csv
-    sb3-irrl train --method irrl --pedestrians sfm --seed 0 --episodes 200 --eval-every 50
+    sb3-irrl baselines --controllers sfm --human-policy orca --columns success collision timeout time return --format csv
+    sb3-irrl train --method irrl --human-policy sfm --seed 0 --episodes 200 --eval-every 50
     sb3-irrl benchmark --quick
 """
 
@@ -26,6 +26,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from sb3_irrl.envs.task import HUMAN_POLICIES, HUMAN_POLICY_LABELS, add_human_policy_option
 from sb3_irrl.evaluation import _COLUMNS, PAPER_COLUMNS, NavigationMetrics, evaluate_navigation, format_table
 
 #: Controller key -> (table label, "module:Class").
@@ -34,18 +35,12 @@ CONTROLLERS: dict[str, tuple[str, str]] = {
     "orca": ("ORCA", "sb3_irrl.controllers.orca:ORCAPolicy"),
     "linear": ("Linear", "sb3_irrl.controllers.linear:LinearPolicy"),
 }
-#: Pedestrian model key -> table scenario label.
-CROWDS: dict[str, str] = {"sfm": "SFM pedestrians", "orca": "ORCA pedestrians"}
 
 
 def _make_controller(key: str, time_step: float, v_pref: float) -> Any:
     from sb3_irrl.wrappers.residual import make_base_policy
 
-    path = CONTROLLERS[key][1]
-    kwargs: dict[str, Any] = {"v_pref": v_pref}
-    if key in ("sfm", "orca"):
-        kwargs["time_step"] = time_step
-    return make_base_policy(path, **kwargs)
+    return make_base_policy(CONTROLLERS[key][1], env_defaults={"time_step": time_step}, v_pref=v_pref)
 
 
 def run_baselines(args: argparse.Namespace) -> int:
@@ -57,21 +52,21 @@ def run_baselines(args: argparse.Namespace) -> int:
     for controller in args.controllers:
         label = CONTROLLERS[controller][0]
         rows[label] = {}
-        for crowd in args.crowds:
+        for crowd in args.human_policy:
             env = CrowdNavEnv(human_policy=crowd, robot_visible=not args.robot_invisible, time_step=args.time_step)
             policy = _make_controller(controller, args.time_step, env.robot_v_pref)
             start = time.perf_counter()
             metrics = evaluate_navigation(policy, env, n_episodes=args.episodes, first_case=args.first_case)
             elapsed = time.perf_counter() - start
-            rows[label][CROWDS[crowd]] = metrics
+            rows[label][HUMAN_POLICY_LABELS[crowd]] = metrics
             if not args.quiet:
                 summary = ", ".join(f"{k} {v:.3f}" for k, v in metrics.as_dict().items() if k != "n_episodes")
                 print(
                     f"[{controller} robot / {crowd} pedestrians, {args.episodes} cases, {elapsed:.1f} s] {summary}",
                     file=sys.stderr,
                 )
-            dump.append({"controller": controller, "crowd": crowd, "seconds": elapsed, **metrics.as_dict()})
-    scenarios = [CROWDS[c] for c in args.crowds]
+            dump.append({"controller": controller, "human_policy": crowd, "seconds": elapsed, **metrics.as_dict()})
+    scenarios = [HUMAN_POLICY_LABELS[c] for c in args.human_policy]
     table = format_table(rows, fmt=args.format, columns=args.columns, scenarios=scenarios)
     print(table, end="")
     if args.output:
@@ -90,7 +85,7 @@ def _add_baselines_parser(subparsers: Any) -> None:
         description="Evaluate SFM / ORCA / linear robot controllers on the CrowdNav test cases with SFM and ORCA pedestrians.",
     )
     parser.add_argument("--controllers", nargs="+", choices=list(CONTROLLERS), default=list(CONTROLLERS))
-    parser.add_argument("--crowds", nargs="+", choices=list(CROWDS), default=list(CROWDS), help="pedestrian models")
+    add_human_policy_option(parser, many=True, default=list(HUMAN_POLICIES))
     parser.add_argument("--episodes", type=int, default=500, help="number of test cases (default 500)")
     parser.add_argument("--first-case", type=int, default=0, help="first test case index")
     parser.add_argument("--time-step", type=float, default=0.25, help="control period [s]")
@@ -109,7 +104,7 @@ def _add_baselines_parser(subparsers: Any) -> None:
 
 def _add_online_parser(subparsers: Any) -> None:
     # Imported here: the robot bridge pulls in its configuration code only when asked for.
-    from sb3_irrl.robot.online import add_parser
+    from sb3_irrl.experiments.online import add_parser
 
     add_parser(subparsers)
 

@@ -186,6 +186,10 @@ def summarize_episodes(episodes: Iterable[EpisodeRecord]) -> NavigationMetrics:
 
 def _env_constants(env: gym.Env, time_step: float | None, v_pref: float | None) -> tuple[float, float]:
     base = env.unwrapped
+    task = getattr(base, "task", None)  # a crowd-navigation environment: its task holds the constants
+    if task is not None:
+        time_step = float(task.time_step) if time_step is None else time_step
+        v_pref = float(task.robot_v_pref) if v_pref is None else v_pref
     if time_step is None:
         for name in ("time_step", "dt"):
             value = getattr(base, name, None)

@@ -528,8 +528,8 @@ def learner_main(argv: list[str]) -> int:
 
 def online_main(argv: list[str]) -> int:
     """The online command with a configuration given as JSON (as the tests pass it)."""
+    from sb3_irrl.experiments.online import OnlineSettings, run_online
     from sb3_irrl.robot.config import config_from_dict
-    from sb3_irrl.robot.online import OnlineSettings, run_online
 
     parser = argparse.ArgumentParser()
     parser.add_argument("--model", required=True)

@@ -20,7 +20,7 @@ FORWARD = np.array([1.0, 0.0], dtype=np.float32)  # body frame: straight toward 
 
 def static_human_env(x: float, y: float, **kwargs) -> CrowdNavEnv:
     """One pedestrian standing on its own goal at (x, y), ignoring the robot: it never moves."""
-    env = CrowdNavEnv(n_humans=1, robot_visible=False, **kwargs)
+    env = CrowdNavEnv(**{"human_policy": "orca", "n_humans": 1, "robot_visible": False, **kwargs})
     env.reset(options={"humans": [[x, y, x, y]]})
     return env
 
@@ -56,7 +56,7 @@ class TestRewardTable:
         assert info["collision"] and not info["is_success"] and info["outcome"] == "collision"
 
     def test_goal(self) -> None:
-        env = CrowdNavEnv(n_humans=0)
+        env = CrowdNavEnv(human_policy="orca", n_humans=0)
         env.reset(seed=0)
         rewards = []
         terminated = False
@@ -104,7 +104,7 @@ def test_collision_between_steps_is_detected() -> None:
 
 
 def test_executed_action_is_clipped_to_v_pref() -> None:
-    env = CrowdNavEnv(n_humans=0)
+    env = CrowdNavEnv(human_policy="orca", n_humans=0)
     env.reset(seed=0)
     obs, *_ = env.step(np.array([3.0, 4.0], dtype=np.float32))
     np.testing.assert_allclose(obs["robot"][3:], [0.6, 0.8], atol=1e-6)
@@ -113,7 +113,7 @@ def test_executed_action_is_clipped_to_v_pref() -> None:
 
 def test_observation_frames() -> None:
     """Body frame: x along the robot's heading (world +y). A pedestrian straight ahead appears at +x."""
-    env = CrowdNavEnv(n_humans=2, max_humans=4, robot_visible=False)
+    env = CrowdNavEnv(human_policy="orca", n_humans=2, max_humans=4, robot_visible=False)
     obs, _ = env.reset(options={"humans": [[0.0, -2.0, 0.0, -2.0], [1.0, -4.0, 1.0, -4.0]]})
     np.testing.assert_allclose(obs["robot"], [8.0, 0.0, 0.0, 0.0, 0.0], atol=1e-6)
     np.testing.assert_allclose(obs["humans"][0], [2.0, 0.0, 0.0, 0.0], atol=1e-6)  # ahead -> +x
@@ -173,7 +173,7 @@ def test_determinism_under_seed(human_policy: str, scenario: str) -> None:
 
 
 def test_seeds_differ_and_cases_repeat() -> None:
-    env = CrowdNavEnv()
+    env = CrowdNavEnv(human_policy="orca")
     a, _ = env.reset(seed=1)
     b, _ = env.reset(seed=2)
     assert not np.array_equal(a["humans"], b["humans"])
@@ -185,7 +185,7 @@ def test_seeds_differ_and_cases_repeat() -> None:
 
 
 def test_human_sampling_respects_clearance() -> None:
-    env = CrowdNavEnv(n_humans=5, randomize_attributes=True)
+    env = CrowdNavEnv(human_policy="orca", n_humans=5, randomize_attributes=True)
     for case in range(50):
         env.reset(options={"case": case})
         starts = np.vstack([env.robot_position, env.human_positions])
@@ -202,7 +202,7 @@ def test_human_sampling_respects_clearance() -> None:
 
 class TestBadInput:
     def test_nan_action(self) -> None:
-        env = CrowdNavEnv()
+        env = CrowdNavEnv(human_policy="orca")
         env.reset(seed=0)
         with pytest.raises(ValueError, match="NaN or inf"):
             env.step(np.array([np.nan, 0.0], dtype=np.float32))
@@ -210,29 +210,29 @@ class TestBadInput:
             env.step(np.array([0.0, np.inf], dtype=np.float32))
 
     def test_wrong_action_shape(self) -> None:
-        env = CrowdNavEnv()
+        env = CrowdNavEnv(human_policy="orca")
         env.reset(seed=0)
         with pytest.raises(ValueError, match=r"shape \(2,\)"):
             env.step(np.zeros(3, dtype=np.float32))
 
     def test_too_many_humans(self) -> None:
         with pytest.raises(ValueError, match="max_humans"):
-            CrowdNavEnv(n_humans=6, max_humans=5)
-        env = CrowdNavEnv(n_humans=2, max_humans=3)
+            CrowdNavEnv(human_policy="orca", n_humans=6, max_humans=5)
+        env = CrowdNavEnv(human_policy="orca", n_humans=2, max_humans=3)
         with pytest.raises(ValueError, match="max_humans=3"):
             env.reset(options={"humans": np.zeros((4, 4))})
         with pytest.raises(ValueError, match="max_humans=3"):
             env.reset(options={"n_humans": 4})
 
     def test_overlapping_starts(self) -> None:
-        env = CrowdNavEnv(n_humans=2)
+        env = CrowdNavEnv(human_policy="orca", n_humans=2)
         with pytest.raises(ValueError, match="human 0 and human 1 overlap"):
             env.reset(options={"humans": [[1.0, 1.0, 2.0, 2.0], [1.3, 1.0, 2.0, 2.0]]})
         with pytest.raises(ValueError, match="the robot"):
             env.reset(options={"humans": [[0.2, -4.0, 2.0, 2.0]]})
 
     def test_bad_options(self) -> None:
-        env = CrowdNavEnv()
+        env = CrowdNavEnv(human_policy="orca")
         with pytest.raises(ValueError, match="unknown reset options"):
             env.reset(options={"cases": 1})
         with pytest.raises(ValueError, match=r"shape \(n, 4\)"):
@@ -245,7 +245,7 @@ class TestBadInput:
             CrowdNavEnv(human_policy="random")  # type: ignore[arg-type]
 
     def test_crowd_that_cannot_fit(self) -> None:
-        env = CrowdNavEnv(n_humans=40)
+        env = CrowdNavEnv(human_policy="orca", n_humans=40)
         with pytest.raises(ValueError, match="too small for 40 humans"):
             env.reset(seed=0)
 

@@ -141,7 +141,7 @@ def test_validation_cases_are_disjoint_from_test_cases():
 def test_model_with_predict_is_deterministic():
     from stable_baselines3 import SAC
 
-    env = ResidualActionWrapper(CrowdNavEnv(), SocialForcePolicy())
+    env = ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), SocialForcePolicy())
     model = SAC("MultiInputPolicy", env, policy_kwargs={"net_arch": [16]}, seed=0)
     first = evaluate_navigation(model, env, n_episodes=3)
     second = evaluate_navigation(model, env, n_episodes=3)
@@ -150,7 +150,7 @@ def test_model_with_predict_is_deterministic():
 
 
 def test_bad_inputs():
-    env = CrowdNavEnv()
+    env = CrowdNavEnv(human_policy="orca")
     with pytest.raises(ValueError, match="n_episodes"):
         evaluate_navigation(LinearPolicy(), env, n_episodes=0)
     with pytest.raises(ValueError, match="predict"):

@@ -25,10 +25,10 @@ th.set_num_threads(1)
 
 CLI = [sys.executable, "-m", "sb3_irrl.cli"]
 # Keys of every learner's run.json (the file format a resumed run must keep too).
-RUN_KEYS = {"format", "method", "label", "pedestrians", "seed", "config", "episodes", "steps", "curve", "final"}
+RUN_KEYS = {"format", "method", "label", "human_policy", "seed", "config", "episodes", "steps", "curve", "final"}
 RUN_KEYS |= {"final_episodes", "model", "best", "timing"}
 QUICK_METHODS = ["sfm", "irrl", "irrl_no_residual", "sac1"]
-QUICK = ["--quick", "--methods", *QUICK_METHODS, "--pedestrians", "sfm", "orca", "--seeds", "0", "1"]
+QUICK = ["--quick", "--methods", *QUICK_METHODS, "--human-policy", "sfm", "orca", "--seeds", "0", "1"]
 QUICK += ["--episodes", "4", "--eval-every", "2", "--eval-episodes", "3", "--final-episodes", "6", "--jobs", "2"]
 FIGURES = ["learning_curves", "incremental_methods", "residual_ablation", "trajectories_sfm", "trajectories_orca"]
 
@@ -41,12 +41,12 @@ def _cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
     return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout, env=_env(), check=False)
 
 
-def _base_metrics(pedestrians: str, n: int, phase: str = "test") -> dict[str, float]:
+def _base_metrics(human_policy: str, n: int, phase: str = "test") -> dict[str, float]:
     from sb3_irrl.controllers import SocialForcePolicy
     from sb3_irrl.envs import CrowdNavEnv
     from sb3_irrl.evaluation import evaluate_navigation
 
-    env = CrowdNavEnv(human_policy=pedestrians, robot_visible=True)  # type: ignore[arg-type]
+    env = CrowdNavEnv(human_policy=human_policy, robot_visible=True)  # type: ignore[arg-type]
     return evaluate_navigation(SocialForcePolicy(), env, n_episodes=n, phase=phase).as_dict()
 
 
@@ -62,7 +62,7 @@ def _same(record_metrics: dict[str, Any], expected: dict[str, float]) -> None:
 # ----------------------------------------------------------------------------------------------------- fast checks
 def test_grid_specs_order_and_validation(tmp_path: Path) -> None:
     specs = grid_specs(["irrl", "sfm"], ["sfm", "orca"], [3, 1], episodes=5, out=str(tmp_path))
-    assert [(s.pedestrians, s.method, s.seed) for s in specs] == [
+    assert [(s.human_policy, s.method, s.seed) for s in specs] == [
         ("sfm", "sfm", 3),
         ("sfm", "irrl", 3),
         ("sfm", "irrl", 1),
@@ -74,8 +74,10 @@ def test_grid_specs_order_and_validation(tmp_path: Path) -> None:
     assert all(run_status(s) == "new" for s in specs)
     with pytest.raises(ValueError, match="unknown method"):
         grid_specs(["dqn"], ["sfm"], [0])
-    with pytest.raises(ValueError, match="unknown pedestrian model"):
-        RunSpec(method="irrl", pedestrians="crowd")
+    with pytest.raises(ValueError, match="human_policy must be one of"):
+        RunSpec(method="irrl", human_policy="crowd")
+    with pytest.raises(ValueError, match="called 'human_policy'"):
+        RunSpec(method="irrl", pedestrians="sfm")
     with pytest.raises(ValueError, match="episodes must be a positive integer"):
         RunSpec(method="irrl", episodes=0)
     with pytest.raises(ValueError, match="1000 cases"):
@@ -175,11 +177,11 @@ def test_benchmark_quick_writes_every_table_and_figure(quick_dir: Path) -> None:
     records = load_runs(str(quick_dir))
     assert len(records) == 14
     for crowd in ("sfm", "orca"):
-        base = next(r for r in records if r["method"] == "sfm" and r["pedestrians"] == crowd)
+        base = next(r for r in records if r["method"] == "sfm" and r["human_policy"] == crowd)
         _same(base["final"], _base_metrics(crowd, 6))  # the sfm row is the base controller on the same cases
         _same(base["curve_reference"], _base_metrics(crowd, 3))
         for record in records:
-            if record["method"] == "sfm" or record["pedestrians"] != crowd:
+            if record["method"] == "sfm" or record["human_policy"] != crowd:
                 continue
             assert set(record) - {"_dir"} == RUN_KEYS
             assert record["episodes"] == 4 and record["steps"] > 4
@@ -215,10 +217,10 @@ def test_evaluate_and_plot_commands(quick_dir: Path, capsys: pytest.CaptureFixtu
     assert main(["evaluate", str(model), "--episodes", "6", "--json", str(tmp_path / "m.json")]) == 0
     assert "| IRRL (w/o buffer) |" in capsys.readouterr().out
     (evaluated,) = json.loads((tmp_path / "m.json").read_text())
-    assert evaluated["pedestrians"] == "orca"  # read from run.json
+    assert evaluated["human_policy"] == "orca"  # read from run.json
     _same(record["final"], {k: v for k, v in evaluated.items() if k in record["final"]})
 
-    assert main(["evaluate", "--method", "sfm", "--pedestrians", "sfm", "--episodes", "4", "--format", "csv"]) == 0
+    assert main(["evaluate", "--method", "sfm", "--human-policy", "sfm", "--episodes", "4", "--format", "csv"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[1].startswith("SFM (base policy),SFM pedestrians,1,4,")
     with pytest.raises(SystemExit):
@@ -236,7 +238,7 @@ def test_train_prints_the_table_against_the_base_and_writes_the_figures(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """The README's main job: one short IRRL run ends with the SFM base row beside it and the figures."""
-    args = ["train", "--method", "irrl", "--pedestrians", "sfm", "--episodes", "4", "--eval-every", "2"]
+    args = ["train", "--method", "irrl", "--human-policy", "sfm", "--episodes", "4", "--eval-every", "2"]
     args += ["--eval-episodes", "3", "--final-episodes", "6", "--out", str(tmp_path), "--quiet"]
     assert main(args) == 0
     out = capsys.readouterr().out
@@ -288,7 +290,7 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path: Path) -> None:
         "benchmark",
         "--methods",
         "irrl",
-        "--pedestrians",
+        "--human-policy",
         "sfm",
         "--seeds",
         "0",

@@ -196,7 +196,7 @@ def test_crowd_nav_env_drives_like_its_base() -> None:
     if not hasattr(envs, "CrowdNavEnv") or not hasattr(wrappers, "ResidualActionWrapper"):
         pytest.skip("CrowdNavEnv / ResidualActionWrapper not available")
     torch.set_num_threads(1)
-    env = wrappers.ResidualActionWrapper(envs.CrowdNavEnv(), base_policy="sfm", residual_scale=SCALE)
+    env = wrappers.ResidualActionWrapper(envs.CrowdNavEnv(human_policy="orca"), base_policy="sfm", residual_scale=SCALE)
     for algo in (SAC, TD3, PPO):
         model = _build(algo, "class", env)
         obs, _ = env.reset(seed=3)

@@ -159,7 +159,7 @@ def test_base_policy_by_name():
     assert isinstance(make_base_policy("orca", time_step=0.25), ORCAPolicy)
     assert isinstance(make_base_policy("linear"), LinearPolicy)
     assert isinstance(make_base_policy("sb3_irrl.controllers:SocialForcePolicy", tau=0.4), SocialForcePolicy)
-    env = ResidualActionWrapper(CrowdNavEnv(), "sfm", base_policy_kwargs={"repulsion_strength": 3.0})
+    env = ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), "sfm", base_policy_kwargs={"repulsion_strength": 3.0})
     assert env.base_policy.repulsion_strength == 3.0
     with pytest.raises(ValueError, match="unknown base_policy"):
         make_base_policy("nonsense")
@@ -178,13 +178,13 @@ def test_bad_inputs_raise():
 
 
 def test_check_env_on_wrapped_crowdnav():
-    check_env(ResidualActionWrapper(CrowdNavEnv(), SocialForcePolicy()), warn=True)
+    check_env(ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), SocialForcePolicy()), warn=True)
     check_env(ResidualActionWrapper(StandInEnv(), SocialForcePolicy()), warn=True)
 
 
 @pytest.mark.parametrize("algo", [SAC, TD3, PPO])
 def test_stock_sb3_algorithms_run_on_wrapped_env(algo):
-    env = ResidualActionWrapper(CrowdNavEnv(), SocialForcePolicy())
+    env = ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), SocialForcePolicy())
     kwargs = {"policy_kwargs": {"net_arch": [32, 32]}, "seed": 0}
     if algo is PPO:
         kwargs.update(n_steps=64, batch_size=32, n_epochs=1)

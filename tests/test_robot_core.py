@@ -289,7 +289,7 @@ def test_judge_step_reproduces_the_simulator(case: int) -> None:
 
 
 def test_judge_step_rejects_mismatched_arrays() -> None:
-    env = CrowdNavEnv()
+    env = CrowdNavEnv(human_policy="orca")
     with pytest.raises(ValueError, match="equal lengths"):
         judge_step(env, 0.0, np.zeros((2, 2)), np.zeros((3, 2)), np.zeros(2), np.zeros(2), np.ones(2))
 

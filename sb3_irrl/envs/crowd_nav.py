@@ -10,16 +10,14 @@ faster (``benchmarks/bench_env.py``).
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from sb3_irrl.envs.crowd_models import ORCACrowd, SocialForceCrowd
-
-HumanPolicy = Literal["orca", "sfm"]
-Scenario = Literal["circle_crossing", "square_crossing"]
+from sb3_irrl.envs.task import DEFAULT_HUMAN_POLICY, CrowdNavTask, HumanPolicy, Scenario, refuse_old_names
 
 #: CrowdNav's seed offsets per phase (crowd_sim.py ``counter_offset`` with case_capacity val = test = 1000).
 CASE_SEED_OFFSET = {"val": 0, "test": 1000, "train": 2000}
@@ -54,10 +52,11 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     whole step (pedestrian moving at its *previous* velocity, robot at ``u``) decides collision and the
     discomfort distance; the goal test uses the robot's end position; then everyone moves.
 
-    **Reward** (paper Eq. 1, CrowdNav's values): time-out 0 (checked first, as CrowdNav does), collision
-    -0.25, goal +1, ``(d_min - 0.2) * 0.5 * dt`` when ``d_min < 0.2`` (= ``(d_min - 0.2) * 0.125``), else 0.
-    Success and collision *terminate*; reaching ``global_time >= time_limit - 1`` (CrowdNav's test, at most 97
-    steps for 25 s) *truncates* (or terminates, with ``timeout_terminates=True``).
+    **Reward** (paper Eq. 1, CrowdNav's values; the rule is :meth:`CrowdNavTask.judge
+    <sb3_irrl.envs.task.CrowdNavTask.judge>`): time-out 0 (checked first, as CrowdNav does), collision -0.25, goal
+    +1, ``(d_min - 0.2) * 0.5 * dt`` when ``d_min < 0.2`` (= ``(d_min - 0.2) * 0.125``), else 0. Success and
+    collision *terminate*; reaching ``global_time >= time_limit - 1`` (CrowdNav's test, at most 97 steps for
+    25 s) *truncates* (or terminates, with ``timeout_terminates=True``).
 
     **Observation** (robot body frame, x = heading), a ``Dict``:
 
@@ -72,7 +71,10 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     gives validation case k with seed k); ``options={"humans": array (n, 4) of [px, py, gx, gy]}`` starts from
     given pedestrians (world frame). Other resets sample from the environment's own seeded generator.
 
-    :param human_policy: ``"orca"`` (RVO2) or ``"sfm"`` (Helbing & Molnar social force)
+    The settings are those of :class:`~sb3_irrl.envs.task.CrowdNavTask` (held as :attr:`task`;
+    :meth:`from_task` builds the environment of a task).
+
+    :param human_policy: ``"sfm"`` (Helbing & Molnar social force, the default) or ``"orca"`` (RVO2)
     :param n_humans: number of pedestrians
     :param max_humans: padding size of the observation (default: ``n_humans``)
     :param robot_visible: pedestrians react to the robot (cooperative, the paper's setting) if True
@@ -103,7 +105,7 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     def __init__(
         self,
-        human_policy: HumanPolicy = "orca",
+        human_policy: HumanPolicy = DEFAULT_HUMAN_POLICY,
         n_humans: int = 5,
         max_humans: int | None = None,
         robot_visible: bool = True,
@@ -125,17 +127,36 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         robot_heading: float = math.pi / 2,
         human_model_kwargs: dict[str, Any] | None = None,
         render_mode: str | None = None,
+        **old_names: Any,
     ) -> None:
         super().__init__()
-        if human_policy not in ("orca", "sfm"):
-            raise ValueError(f"human_policy must be 'orca' or 'sfm', got {human_policy!r}")
-        if scenario not in ("circle_crossing", "square_crossing"):
-            raise ValueError(f"scenario must be 'circle_crossing' or 'square_crossing', got {scenario!r}")
-        if n_humans < 0:
-            raise ValueError(f"n_humans must be >= 0, got {n_humans}")
-        max_humans = n_humans if max_humans is None else max_humans
-        if n_humans > max_humans:
-            raise ValueError(f"n_humans={n_humans} is more than max_humans={max_humans}, the observation's padding size")
+        if old_names:
+            refuse_old_names(old_names, "CrowdNavEnv")
+            raise TypeError(f"CrowdNavEnv got unexpected keyword arguments {sorted(old_names)}")
+        self.task = CrowdNavTask(
+            human_policy=human_policy,
+            n_humans=n_humans,
+            max_humans=max_humans,
+            robot_visible=robot_visible,
+            randomize_attributes=randomize_attributes,
+            scenario=scenario,
+            time_step=time_step,
+            time_limit=time_limit,
+            timeout_terminates=timeout_terminates,
+            circle_radius=circle_radius,
+            square_width=square_width,
+            robot_radius=robot_radius,
+            robot_v_pref=robot_v_pref,
+            human_radius=human_radius,
+            human_v_pref=human_v_pref,
+            discomfort_dist=discomfort_dist,
+            discomfort_penalty_factor=discomfort_penalty_factor,
+            success_reward=success_reward,
+            collision_penalty=collision_penalty,
+            robot_heading=robot_heading,
+            human_model_kwargs=human_model_kwargs or {},
+        )
+        max_humans = self.task.padding
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.human_policy = human_policy
@@ -159,12 +180,7 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.collision_penalty = collision_penalty
         self.robot_heading = robot_heading
         self.render_mode = render_mode
-        model_kwargs = dict(human_model_kwargs or {})
-        self.crowd: ORCACrowd | SocialForceCrowd = (
-            ORCACrowd(time_step=time_step, **model_kwargs)
-            if human_policy == "orca"
-            else SocialForceCrowd(time_step=time_step, **model_kwargs)
-        )
+        self.crowd: ORCACrowd | SocialForceCrowd = self.task.make_human_model()
 
         # World -> body rotation; snap exact zeros so that a heading of pi/2 rotates without rounding noise.
         cos_h, sin_h = math.cos(robot_heading), math.sin(robot_heading)
@@ -173,19 +189,8 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._to_body = np.array([[cos_h, sin_h], [-sin_h, cos_h]])  # v_body = R^T v_world (row form below)
         self._cos_h, self._sin_h = cos_h, sin_h
 
-        limit = 2.0 * max(circle_radius, square_width) + 10.0
-        self.observation_space: spaces.Dict = spaces.Dict(  # type: ignore[assignment]
-            {
-                "robot": spaces.Box(
-                    low=np.array([-limit, -limit, -math.pi, -robot_v_pref, -robot_v_pref], dtype=np.float32),
-                    high=np.array([limit, limit, math.pi, robot_v_pref, robot_v_pref], dtype=np.float32),
-                    dtype=np.float32,
-                ),
-                "humans": spaces.Box(low=-limit, high=limit, shape=(max_humans, 4), dtype=np.float32),
-                "mask": spaces.Box(low=0.0, high=1.0, shape=(max_humans,), dtype=np.float32),
-            }
-        )
-        self.action_space = spaces.Box(low=-robot_v_pref, high=robot_v_pref, shape=(2,), dtype=np.float32)
+        self.observation_space: spaces.Dict = self.task.observation_space()  # type: ignore[assignment]
+        self.action_space = self.task.action_space()
 
         self._n = 0
         # Robot state as [x, y] lists (world frame), replaced every step and never mutated.
@@ -206,6 +211,11 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         # (robot position, pedestrian positions) per step; both are replaced, never mutated, so no copies are needed
         self.history: list[tuple[list[float], list[list[float]]]] = []
         self.outcome: str | None = None
+
+    @classmethod
+    def from_task(cls, task: CrowdNavTask, render_mode: str | None = None) -> CrowdNavEnv:
+        """The simulator of ``task``."""
+        return cls(**task.as_kwargs(), render_mode=render_mode)
 
     # ------------------------------------------------------------------ sampling
     def _sample_attributes(self, rng: Any) -> tuple[float, float]:
@@ -398,18 +408,8 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         goal_dx, goal_dy = end_x - self._rg[0], end_y - self._rg[1]
         reaching_goal = math.sqrt(goal_dx * goal_dx + goal_dy * goal_dy) < self.robot_radius
 
-        terminated = truncated = False
-        if self.global_time >= self.time_limit - 1:
-            reward, self.outcome = 0.0, "timeout"
-            terminated, truncated = self.timeout_terminates, not self.timeout_terminates
-        elif collision:
-            reward, terminated, self.outcome = self.collision_penalty, True, "collision"
-        elif reaching_goal:
-            reward, terminated, self.outcome = self.success_reward, True, "success"
-        elif dmin < self.discomfort_dist:
-            reward = (dmin - self.discomfort_dist) * self.discomfort_penalty_factor * self.time_step
-        else:
-            reward = 0.0
+        reward, self.outcome = self.task.judge(self.global_time, collision, reaching_goal, dmin)
+        terminated, truncated = self.task.ends(self.outcome)
 
         self._rp = [end_x, end_y]
         self._rv = [ax, ay]

@@ -12,7 +12,8 @@ import os
 import sys
 from typing import Any
 
-from sb3_irrl.experiments.methods import METHODS, PEDESTRIANS
+from sb3_irrl.envs.task import DEFAULT_HUMAN_POLICY, HUMAN_POLICY_LABELS, add_human_policy_option
+from sb3_irrl.experiments.methods import METHODS
 
 __all__ = [
     "BENCHMARK_DEFAULTS",
@@ -112,7 +113,7 @@ def _final_table(record: dict[str, Any], base: dict[str, Any] | None = None) -> 
     from sb3_irrl.evaluation import format_table
     from sb3_irrl.experiments.report import metrics_from_dict
 
-    scenario = PEDESTRIANS[record["pedestrians"]]
+    scenario = HUMAN_POLICY_LABELS[record["human_policy"]]
     rows = {} if base is None else {base["label"]: {scenario: metrics_from_dict(base["final"])}}
     rows[record["label"]] = {scenario: metrics_from_dict(record["final"])}
     if record.get("best"):
@@ -130,7 +131,7 @@ def run_train(args: argparse.Namespace) -> int:
     progress_bar = sys.stderr.isatty() if args.progress_bar is None else args.progress_bar
     spec = RunSpec(
         method=args.method,
-        pedestrians=args.pedestrians,
+        human_policy=args.human_policy,
         seed=args.seed,
         out=args.out or BENCHMARK_DEFAULTS["out"],
         progress_bar=progress_bar,
@@ -171,12 +172,12 @@ def add_train_parser(subparsers: Any) -> None:
         help="train one method on one pedestrian model with one seed (curves, final 500-case evaluation, checkpoints)",
         description=(
             "Train one method for a number of training episodes, evaluate the deterministic policy on the first test "
-            "cases every K episodes, then on the final test cases. Writes <out>/runs/<pedestrians>/<method>/seed<k>/ "
+            "cases every K episodes, then on the final test cases. Writes <out>/runs/<human_policy>/<method>/seed<k>/ "
             "(run.json, model.zip); a killed run resumes from its last checkpoint when started again."
         ),
     )
     parser.add_argument("--method", choices=list(METHODS), default="irrl")
-    parser.add_argument("--pedestrians", choices=list(PEDESTRIANS), default="sfm")
+    add_human_policy_option(parser)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help=f"output root (default {BENCHMARK_DEFAULTS['out']})")
     _add_budget_arguments(parser, _defaults_text(BENCHMARK_DEFAULTS))
@@ -228,7 +229,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
             raise ValueError(f"method {method.name!r} needs a MODEL.zip")
         policy = load_model(method, args.model)
     budget = record["config"]["budget"] if record else {}
-    crowds = args.pedestrians or ([record["pedestrians"]] if record else ["sfm"])
+    crowds = args.human_policy or ([record["human_policy"]] if record else [DEFAULT_HUMAN_POLICY])
     rows: dict[str, dict[str, Any]] = {method.label: {}}
     dump = []
     for crowd in crowds:
@@ -241,9 +242,9 @@ def run_evaluate(args: argparse.Namespace) -> int:
         from sb3_irrl.evaluation import evaluate_navigation
 
         metrics = evaluate_navigation(policy, env, n_episodes=args.episodes, first_case=args.first_case, phase=args.phase)
-        rows[method.label][PEDESTRIANS[crowd]] = metrics
+        rows[method.label][HUMAN_POLICY_LABELS[crowd]] = metrics
         dump.append(
-            {"method": method.name, "model": args.model, "pedestrians": crowd, "phase": args.phase, **metrics.as_dict()}
+            {"method": method.name, "model": args.model, "human_policy": crowd, "phase": args.phase, **metrics.as_dict()}
         )
     print(format_table(rows, fmt=args.format, columns=args.columns or PAPER_COLUMNS), end="")
     if args.json:
@@ -265,7 +266,7 @@ def add_evaluate_parser(subparsers: Any) -> None:
     )
     parser.add_argument("model", nargs="?", default=None, help="a model.zip written by train/benchmark")
     parser.add_argument("--method", choices=list(METHODS), default=None, help="the method (default: from run.json)")
-    parser.add_argument("--pedestrians", nargs="+", choices=list(PEDESTRIANS), default=None, help="default: the run's")
+    add_human_policy_option(parser, many=True, default=None)
     parser.add_argument("--episodes", type=_positive, default=500, help="number of cases (default 500)")
     parser.add_argument("--first-case", type=int, default=0)
     parser.add_argument("--phase", choices=["test", "val"], default="test", help="CrowdNav case set (default test)")
@@ -298,7 +299,7 @@ def run_benchmark(args: argparse.Namespace) -> int:
     out = args.out or preset["out"]
     specs = grid_specs(
         args.methods,
-        args.pedestrians,
+        args.human_policy,
         args.seeds if args.seeds is not None else preset["seeds"],
         out=out,
         verbose=1,
@@ -344,7 +345,7 @@ def add_benchmark_parser(subparsers: Any) -> None:
         ),
     )
     parser.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
-    parser.add_argument("--pedestrians", nargs="+", choices=list(PEDESTRIANS), default=list(PEDESTRIANS))
+    add_human_policy_option(parser, many=True, default=list(HUMAN_POLICY_LABELS))
     parser.add_argument("--seeds", nargs="+", type=int, default=None, help=f"default {BENCHMARK_DEFAULTS['seeds']}")
     parser.add_argument(
         "--quick",
@@ -378,7 +379,7 @@ def run_plot(args: argparse.Namespace) -> int:
 
     records = load_runs(args.folder)
     if not records:
-        raise ValueError(f"no finished runs (runs/<pedestrians>/<method>/seed<k>/run.json) under {args.folder!r}")
+        raise ValueError(f"no finished runs (runs/<human_policy>/<method>/seed<k>/run.json) under {args.folder!r}")
     paths = make_figures(records, args.out or os.path.join(args.folder, "figures"), trajectories=not args.no_trajectories)
     if args.tables:
         paths += list(write_tables(records, args.folder).values())

@@ -25,7 +25,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from sb3_irrl.experiments.methods import METHODS, check_method, check_pedestrians
+from sb3_irrl.experiments.methods import METHODS, check_human_policy, check_method
 from sb3_irrl.experiments.runner import RunSpec, clear_run, read_json, run_experiment, run_status
 
 __all__ = ["GridResult", "grid_specs", "run_grid"]
@@ -33,31 +33,31 @@ __all__ = ["GridResult", "grid_specs", "run_grid"]
 
 def grid_specs(
     methods: Sequence[str],
-    pedestrians: Sequence[str],
+    human_policy: Sequence[str],
     seeds: Sequence[int],
     **settings: Any,
 ) -> list[RunSpec]:
     """The runs of a grid, in table order. The base controller (``sfm``) is deterministic: one run (first seed).
 
     :param methods: method keys (see :data:`~sb3_irrl.experiments.methods.METHODS`)
-    :param pedestrians: pedestrian models (``"sfm"``, ``"orca"``)
+    :param human_policy: pedestrian models (``"sfm"``, ``"orca"``)
     :param seeds: training seeds
     :param settings: the other :class:`~sb3_irrl.experiments.runner.RunSpec` fields (episodes, out, ...)
     """
-    if not methods or not pedestrians or not seeds:
+    if not methods or not human_policy or not seeds:
         raise ValueError("a grid needs at least one method, one pedestrian model and one seed")
     for name in methods:
         check_method(name)
-    for name in pedestrians:
-        check_pedestrians(name)
+    for name in human_policy:
+        check_human_policy(name)
     if len(set(seeds)) != len(seeds):
         raise ValueError(f"seeds must be distinct, got {list(seeds)}")
     ordered = [m for m in METHODS if m in methods]
     specs = []
-    for crowd in dict.fromkeys(pedestrians):
+    for crowd in dict.fromkeys(human_policy):
         for method in ordered:
             for seed in seeds[:1] if METHODS[method].algo is None else seeds:
-                specs.append(RunSpec(method=method, pedestrians=crowd, seed=int(seed), **settings))
+                specs.append(RunSpec(method=method, human_policy=crowd, seed=int(seed), **settings))
     return specs
 
 

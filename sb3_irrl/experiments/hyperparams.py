@@ -29,6 +29,7 @@ from torch import nn
 
 from sb3_irrl.algorithms.stock import ALGORITHMS
 from sb3_irrl.envs import ENV_IDS
+from sb3_irrl.envs.task import DEFAULT_HUMAN_POLICY, check_human_policy
 
 __all__ = ["ENV_IDS", "ZooHyperparams", "config_path", "load_hyperparams", "make_env"]
 
@@ -64,10 +65,7 @@ def _check_algo(algo: str) -> None:
 
 
 def _env_id(human_policy: str) -> str:
-    key = human_policy.lower()
-    if key not in ENV_IDS:
-        raise ValueError(f"unknown human_policy {human_policy!r}: use one of {sorted(ENV_IDS)}")
-    return ENV_IDS[key]
+    return ENV_IDS[check_human_policy(human_policy)]
 
 
 def _restricted_eval(expression: str, what: str) -> Any:
@@ -226,7 +224,7 @@ class ZooHyperparams:
 
 def load_hyperparams(
     algo: str,
-    human_policy: str = "sfm",
+    human_policy: str = DEFAULT_HUMAN_POLICY,
     *,
     env_id: str | None = None,
     config: str | os.PathLike[str] | None = None,
@@ -328,7 +326,7 @@ def load_hyperparams(
 
 
 def make_env(
-    human_policy: str = "sfm",
+    human_policy: str = DEFAULT_HUMAN_POLICY,
     *,
     algo: str = "irrl",
     wrapper_kwargs: Mapping[str, Any] | None = None,

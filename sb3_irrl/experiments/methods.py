@@ -19,6 +19,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from sb3_irrl.envs.task import HUMAN_POLICY_LABELS, check_human_policy
+
 if TYPE_CHECKING:
     import gymnasium as gym
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -27,14 +29,14 @@ if TYPE_CHECKING:
     from sb3_irrl.experiments.hyperparams import ZooHyperparams
 
 __all__ = [
+    "HUMAN_POLICY_LABELS",
     "METHODS",
-    "PEDESTRIANS",
     "Method",
     "NormalizedPolicy",
     "build_envs",
     "build_model",
+    "check_human_policy",
     "check_method",
-    "check_pedestrians",
     "load_model",
     "normalize_stats_path",
 ]
@@ -79,22 +81,12 @@ METHODS: dict[str, Method] = {
     )
 }
 
-#: Pedestrian model key -> table scenario label (the same labels as ``sb3-irrl baselines``).
-PEDESTRIANS: dict[str, str] = {"sfm": "SFM pedestrians", "orca": "ORCA pedestrians"}
-
 
 def check_method(name: str) -> Method:
     """The :class:`Method` called ``name``; a clear ``ValueError`` for an unknown one."""
     if name not in METHODS:
         raise ValueError(f"unknown method {name!r}; choose from {', '.join(METHODS)}")
     return METHODS[name]
-
-
-def check_pedestrians(name: str) -> str:
-    """Validate a pedestrian model key (``"sfm"`` or ``"orca"``)."""
-    if name not in PEDESTRIANS:
-        raise ValueError(f"unknown pedestrian model {name!r}; choose from {', '.join(PEDESTRIANS)}")
-    return name
 
 
 def _merge(base: dict[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
@@ -108,41 +100,41 @@ def _merge(base: dict[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]
     return merged
 
 
-def hyperparams(method: Method, pedestrians: str, config: str | None = None) -> ZooHyperparams:
-    """The zoo entry of ``method`` for ``pedestrians`` (``config``: another YAML file in the zoo format)."""
+def hyperparams(method: Method, human_policy: str, config: str | None = None) -> ZooHyperparams:
+    """The zoo entry of ``method`` for ``human_policy`` (``config``: another YAML file in the zoo format)."""
     from sb3_irrl.experiments.hyperparams import load_hyperparams
 
     if method.algo is None:
         raise ValueError(f"method {method.name!r} does not learn: it has no hyperparameters")
-    return load_hyperparams(method.algo, check_pedestrians(pedestrians), config=config)
+    return load_hyperparams(method.algo, check_human_policy(human_policy), config=config)
 
 
 def build_envs(
     method: Method,
-    pedestrians: str,
+    human_policy: str,
     *,
     config: str | None = None,
     wrapper_overrides: Mapping[str, Any] | None = None,
     hp: ZooHyperparams | None = None,
 ) -> gym.Env:
     """One environment of ``method`` (training or evaluation, without ``Monitor``): the zoo's residual env, the plain
-    circle crossing for the ablation, the plain ``CrowdNavEnv(human_policy=pedestrians, robot_visible=True)`` for ``sfm``.
+    circle crossing for the ablation, the plain ``CrowdNavEnv(human_policy=human_policy, robot_visible=True)`` for ``sfm``.
 
     :param method: the method
-    :param pedestrians: ``"sfm"`` or ``"orca"``
+    :param human_policy: ``"sfm"`` or ``"orca"``
     :param config: zoo YAML file replacing the packaged one
     :param wrapper_overrides: replace residual-wrapper arguments (e.g. ``residual_scale``)
     :param hp: the run's zoo entry, already read (default: read it from ``config``)
     """
     import gymnasium as gym
 
-    check_pedestrians(pedestrians)
+    check_human_policy(human_policy)
     if method.algo is None:
         from sb3_irrl.envs import CrowdNavEnv
 
-        return CrowdNavEnv(human_policy=pedestrians, robot_visible=True)  # type: ignore[arg-type]
+        return CrowdNavEnv(human_policy=human_policy, robot_visible=True)  # type: ignore[arg-type]
     if hp is None:
-        hp = hyperparams(method, pedestrians, config)
+        hp = hyperparams(method, human_policy, config)
     if method.residual:
         return hp.make_env(dict(wrapper_overrides or {}))
     if wrapper_overrides:
@@ -156,7 +148,7 @@ def build_model(
     method: Method,
     env: Any,
     *,
-    pedestrians: str,
+    human_policy: str,
     seed: int,
     config: str | None = None,
     overrides: Mapping[str, Any] | None = None,
@@ -168,7 +160,7 @@ def build_model(
 
     :param method: a learning method
     :param env: the (Monitor-wrapped, possibly vectorised) training environment
-    :param pedestrians: ``"sfm"`` or ``"orca"`` (selects the zoo entry)
+    :param human_policy: ``"sfm"`` or ``"orca"`` (selects the zoo entry)
     :param seed: random seed
     :param config: zoo YAML file replacing the packaged one
     :param overrides: constructor arguments replacing those of the config (``policy_kwargs`` merged key by key)
@@ -177,7 +169,7 @@ def build_model(
     :param hp: the run's zoo entry, already read (default: read it from ``config``)
     """
     if hp is None:
-        hp = hyperparams(method, pedestrians, config)
+        hp = hyperparams(method, human_policy, config)
     kwargs = _merge(hp.model_kwargs(), overrides or {})
     kwargs["policy_kwargs"] = copy.deepcopy(kwargs.get("policy_kwargs") or {})  # SB3 extends the dict it is given
     policy: Any = hp.policy

@@ -5,7 +5,7 @@
 * ``incremental_methods.png``: the paper's figure, return curves of IRRL, SAC-1, TD3-1 and Stream AC(λ), SFM
   pedestrians left, ORCA right;
 * ``residual_ablation.png``: IRRL vs IRRL without the residual framework (return and success rate);
-* ``trajectories_<pedestrians>.png``: IRRL (first seed) and the SFM base on the same test cases, chosen from the
+* ``trajectories_<human_policy>.png``: IRRL (first seed) and the SFM base on the same test cases, chosen from the
   final evaluations: one where the base fails and IRRL succeeds, one where IRRL arrives earliest relative to the base.
 """
 
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_irrl.experiments.methods import METHODS, PEDESTRIANS, build_envs, load_model
+from sb3_irrl.experiments.methods import HUMAN_POLICY_LABELS, METHODS, build_envs, load_model
 
 __all__ = ["INCREMENTAL", "make_figures", "pick_trajectory_cases"]
 
@@ -54,7 +54,7 @@ def _value(entry: dict[str, Any], key: str) -> float:
 
 def _curves(records: Sequence[dict[str, Any]], method: str, crowd: str, key: str) -> tuple[np.ndarray, np.ndarray] | None:
     """Episodes and (n_seeds, n_points) values at the curve points every seed has."""
-    runs = [r for r in records if r["method"] == method and r["pedestrians"] == crowd and r.get("curve")]
+    runs = [r for r in records if r["method"] == method and r["human_policy"] == crowd and r.get("curve")]
     if not runs:
         return None
     common = sorted(set.intersection(*({e["episodes"] for e in r["curve"]} for r in runs)))
@@ -66,7 +66,7 @@ def _curves(records: Sequence[dict[str, Any]], method: str, crowd: str, key: str
 
 def _base_value(records: Sequence[dict[str, Any]], crowd: str, key: str) -> float | None:
     for record in records:
-        if record["method"] == "sfm" and record["pedestrians"] == crowd and "curve_reference" in record:
+        if record["method"] == "sfm" and record["human_policy"] == crowd and "curve_reference" in record:
             return _value(record["curve_reference"], key)
     return None
 
@@ -89,16 +89,16 @@ def _draw(ax: Any, records: Sequence[dict[str, Any]], methods: Sequence[str], cr
     base = _base_value(records, crowd, key)
     if base is not None and math.isfinite(base):
         ax.axhline(base, color="black", linestyle="--", linewidth=1.0, label="SFM (base policy)")
-    n_cases = sorted({r["config"]["budget"]["eval_episodes"] for r in records if r["pedestrians"] == crowd})
+    n_cases = sorted({r["config"]["budget"]["eval_episodes"] for r in records if r["human_policy"] == crowd})
     ax.set_xlabel("training episodes")
     ax.set_ylabel(f"{_KEYS[key]} ({'/'.join(map(str, n_cases))} test cases)")
-    ax.set_title(PEDESTRIANS[crowd])
+    ax.set_title(HUMAN_POLICY_LABELS[crowd])
     ax.grid(alpha=0.3)
     return drawn
 
 
 def _crowds(records: Sequence[dict[str, Any]]) -> list[str]:
-    return [c for c in PEDESTRIANS if any(r["pedestrians"] == c for r in records)]
+    return [c for c in HUMAN_POLICY_LABELS if any(r["human_policy"] == c for r in records)]
 
 
 def _figure(
@@ -155,8 +155,8 @@ def _trajectory_figure(records: Sequence[dict[str, Any]], crowd: str, path: str,
     from sb3_irrl.envs.rendering import plot_trajectory
     from sb3_irrl.evaluation import evaluate_navigation
 
-    base = next((r for r in records if r["method"] == "sfm" and r["pedestrians"] == crowd), None)
-    learners = sorted((r for r in records if r["method"] == "irrl" and r["pedestrians"] == crowd), key=lambda r: r["seed"])
+    base = next((r for r in records if r["method"] == "sfm" and r["human_policy"] == crowd), None)
+    learners = sorted((r for r in records if r["method"] == "irrl" and r["human_policy"] == crowd), key=lambda r: r["seed"])
     if base is None or not learners:
         return None
     learner = learners[0]
@@ -182,7 +182,7 @@ def _trajectory_figure(records: Sequence[dict[str, Any]], crowd: str, path: str,
                 f", {record.time:.2f} s" if record.outcome == "success" else ""
             )
             plot_trajectory(env.unwrapped, ax=axes[row][col], title=title)  # type: ignore[arg-type]
-    fig.suptitle(f"Trajectories, {PEDESTRIANS[crowd]} (robot black, pedestrians coloured, dots every second)")
+    fig.suptitle(f"Trajectories, {HUMAN_POLICY_LABELS[crowd]} (robot black, pedestrians coloured, dots every second)")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

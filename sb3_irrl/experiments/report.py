@@ -21,7 +21,7 @@ from sb3_irrl.evaluation import (
     aggregate_metrics,
     format_table,
 )
-from sb3_irrl.experiments.methods import METHODS, PEDESTRIANS
+from sb3_irrl.experiments.methods import HUMAN_POLICY_LABELS, METHODS
 from sb3_irrl.experiments.runner import RunSpec, read_json, write_json
 
 __all__ = ["PAPER_TABLE_I", "load_runs", "metrics_from_dict", "runs_of", "table_rows", "write_tables"]
@@ -127,22 +127,22 @@ def metrics_from_dict(data: Mapping[str, Any]) -> NavigationMetrics:
 
 
 def load_runs(folder: str) -> list[dict[str, Any]]:
-    """Every finished run (``runs/<pedestrians>/<method>/seed<k>/run.json``) under ``folder``, in table order."""
+    """Every finished run (``runs/<human_policy>/<method>/seed<k>/run.json``) under ``folder``, in table order."""
     records = []
     for path in glob.glob(os.path.join(folder, "runs", "*", "*", "seed*", "run.json")):
         record = read_json(path)
         record["_dir"] = os.path.dirname(path)
         records.append(record)
     order = {name: i for i, name in enumerate(METHODS)}
-    crowd_order = {name: i for i, name in enumerate(PEDESTRIANS)}
-    records.sort(key=lambda r: (order.get(r["method"], 99), crowd_order.get(r["pedestrians"], 99), r["seed"]))
+    crowd_order = {name: i for i, name in enumerate(HUMAN_POLICY_LABELS)}
+    records.sort(key=lambda r: (order.get(r["method"], 99), crowd_order.get(r["human_policy"], 99), r["seed"]))
     return records
 
 
 def runs_of(records: Iterable[dict[str, Any]], specs: Sequence[RunSpec]) -> list[dict[str, Any]]:
-    """The records of the runs in ``specs`` (same method, pedestrians and seed)."""
-    wanted = {(s.method, s.pedestrians, s.seed) for s in specs}
-    return [r for r in records if (r["method"], r["pedestrians"], r["seed"]) in wanted]
+    """The records of the runs in ``specs`` (same method, human_policy and seed)."""
+    wanted = {(s.method, s.human_policy, s.seed) for s in specs}
+    return [r for r in records if (r["method"], r["human_policy"], r["seed"]) in wanted]
 
 
 def table_rows(records: Iterable[dict[str, Any]]) -> dict[str, dict[str, list[NavigationMetrics]]]:
@@ -151,7 +151,7 @@ def table_rows(records: Iterable[dict[str, Any]]) -> dict[str, dict[str, list[Na
     best_rows: dict[str, dict[str, list[NavigationMetrics]]] = {}
     for record in records:
         label = METHODS[record["method"]].label if record["method"] in METHODS else record["method"]
-        scenario = PEDESTRIANS.get(record["pedestrians"], record["pedestrians"])
+        scenario = HUMAN_POLICY_LABELS.get(record["human_policy"], record["human_policy"])
         rows.setdefault(label, {}).setdefault(scenario, []).append(metrics_from_dict(record["final"]))
         if record.get("best"):
             best_rows.setdefault(label, {}).setdefault(scenario, []).append(metrics_from_dict(record["best"]["final"]))
@@ -172,7 +172,9 @@ def _paper_rows() -> dict[str, dict[str, AggregateMetrics]]:
             std = dict.fromkeys(METRIC_NAMES, math.nan)
             for key, (m, s) in values.items():
                 mean[key], std[key] = m, s
-            rows[METHODS[method].label][PEDESTRIANS[crowd]] = AggregateMetrics(mean=mean, std=std, n_runs=5, n_episodes=2500)
+            rows[METHODS[method].label][HUMAN_POLICY_LABELS[crowd]] = AggregateMetrics(
+                mean=mean, std=std, n_runs=5, n_episodes=2500
+            )
     return rows
 
 
@@ -190,8 +192,10 @@ def _budget_summary(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "eval_episodes": values("eval_episodes"),
         "final_episodes": sorted({r["config"]["budget"]["final_episodes"] for r in records}),
         "seeds": seeds,
-        "steps": {f"{r['method']}/{r['pedestrians']}/seed{r['seed']}": r.get("steps") for r in learners},
-        "train_s": {f"{r['method']}/{r['pedestrians']}/seed{r['seed']}": r.get("timing", {}).get("train_s") for r in learners},
+        "steps": {f"{r['method']}/{r['human_policy']}/seed{r['seed']}": r.get("steps") for r in learners},
+        "train_s": {
+            f"{r['method']}/{r['human_policy']}/seed{r['seed']}": r.get("timing", {}).get("train_s") for r in learners
+        },
     }
 
 
@@ -218,10 +222,10 @@ def write_tables(records: Sequence[dict[str, Any]], folder: str, columns: Sequen
     if not records:
         raise ValueError(f"no finished runs to tabulate in {folder}")
     rows = table_rows(records)
-    scenarios = [PEDESTRIANS[c] for c in PEDESTRIANS if any(r["pedestrians"] == c for r in records)]
+    scenarios = [HUMAN_POLICY_LABELS[c] for c in HUMAN_POLICY_LABELS if any(r["human_policy"] == c for r in records)]
     summary = _budget_summary(records)
     markdown = format_table(rows, fmt="markdown", columns=columns, scenarios=scenarios)
-    paper = format_table(_paper_rows(), fmt="markdown", columns=columns, scenarios=list(PEDESTRIANS.values()))
+    paper = format_table(_paper_rows(), fmt="markdown", columns=columns, scenarios=list(HUMAN_POLICY_LABELS.values()))
     paths = {
         "md": os.path.join(folder, "table.md"),
         "csv": os.path.join(folder, "table.csv"),
@@ -250,7 +254,7 @@ def write_tables(records: Sequence[dict[str, Any]], folder: str, columns: Sequen
     per_run = [
         {
             "method": r["method"],
-            "pedestrians": r["pedestrians"],
+            "human_policy": r["human_policy"],
             "seed": r["seed"],
             "episodes": r.get("episodes"),
             "steps": r.get("steps"),

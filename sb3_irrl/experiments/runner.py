@@ -6,7 +6,7 @@ curve), optionally on as many validation cases to keep the best model (``select_
 on the first ``final_episodes`` test cases (the paper: 500) of the final model (and of the best one). Training
 episodes come from the environment's own seeded generator, never from the test or validation cases.
 
-Files, in ``<out>/runs/<pedestrians>/<method>/seed<k>/``:
+Files, in ``<out>/runs/<human_policy>/<method>/seed<k>/``:
 
 * ``run.json``: the result (config, curve, final metrics, timing), written last and atomically: a run with a
   ``run.json`` is finished;
@@ -36,13 +36,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from sb3_irrl.envs.task import DEFAULT_HUMAN_POLICY, refuse_old_names
 from sb3_irrl.experiments.methods import (
     METHODS,
     Method,
     build_envs,
     build_model,
+    check_human_policy,
     check_method,
-    check_pedestrians,
     hyperparams,
     normalize_stats_path,
 )
@@ -69,7 +70,7 @@ class RunSpec:
     """What one run does (everything a worker needs; JSON-friendly).
 
     :param method: a key of :data:`~sb3_irrl.experiments.methods.METHODS`
-    :param pedestrians: ``"sfm"`` or ``"orca"``
+    :param human_policy: ``"sfm"`` or ``"orca"``
     :param seed: random seed
     :param episodes: training episodes
     :param eval_every: evaluate every this many training episodes
@@ -90,7 +91,7 @@ class RunSpec:
     """
 
     method: str
-    pedestrians: str = "sfm"
+    human_policy: str = DEFAULT_HUMAN_POLICY
     seed: int = 0
     episodes: int = 1000
     eval_every: int = 100
@@ -108,9 +109,13 @@ class RunSpec:
     verbose: int = 1
     torch_threads: int = 1
 
+    def __new__(cls, *args: Any, **kwargs: Any) -> RunSpec:
+        refuse_old_names(kwargs, "RunSpec")
+        return super().__new__(cls)
+
     def __post_init__(self) -> None:
         check_method(self.method)
-        check_pedestrians(self.pedestrians)
+        check_human_policy(self.human_policy)
         for name in ("episodes", "eval_every", "eval_episodes", "final_episodes", "checkpoint_every", "torch_threads"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
@@ -133,12 +138,12 @@ class RunSpec:
 
     @property
     def run_dir(self) -> str:
-        """``<out>/runs/<pedestrians>/<method>/seed<seed>``."""
-        return os.path.join(self.out, "runs", self.pedestrians, self.method, f"seed{self.seed}")
+        """``<out>/runs/<human_policy>/<method>/seed<seed>``."""
+        return os.path.join(self.out, "runs", self.human_policy, self.method, f"seed{self.seed}")
 
     def budget(self) -> dict[str, Any]:
         """The settings that define the result: a finished run or a checkpoint is reused only if they match."""
-        keys = ["method", "pedestrians", "seed", "episodes", "eval_every", "eval_episodes", "final_episodes"]
+        keys = ["method", "human_policy", "seed", "episodes", "eval_every", "eval_episodes", "final_episodes"]
         keys += ["select_best", "val_episodes", "config", "hyperparams", "wrapper_kwargs"]
         values = asdict(self)
         budget = {key: values[key] for key in keys}
@@ -158,6 +163,7 @@ class RunSpec:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RunSpec:
         """A spec from :meth:`to_dict`'s output; unknown keys raise ``ValueError``."""
+        refuse_old_names(data, "RunSpec")
         known = set(cls.__dataclass_fields__)
         unknown = sorted(set(data) - known)
         if unknown:
@@ -195,9 +201,16 @@ def write_json(path: str, data: Any) -> None:
 
 
 def read_json(path: str) -> Any:
-    """Read a JSON file written by :func:`write_json`."""
+    """Read a JSON file written by :func:`write_json` (files of earlier versions: see :func:`_upgrade`)."""
     with open(path, encoding="utf-8") as file:
-        return json.load(file)
+        return _upgrade(json.load(file))
+
+
+def _upgrade(data: Any) -> Any:
+    """Files written by earlier versions name the pedestrian model ``pedestrians``: read it as ``human_policy``."""
+    if isinstance(data, dict):
+        data = {("human_policy" if key == "pedestrians" else key): _upgrade(value) for key, value in data.items()}
+    return data
 
 
 def _metrics(result: Any) -> dict[str, Any]:
@@ -380,7 +393,7 @@ class _Trainer:
         if spec.verbose >= 1:
             val_text = f", val success {entry['val']['success_rate']:.3f}" if "val" in entry else ""
             self.log(
-                f"[{spec.method}/{spec.pedestrians}/seed{spec.seed}] ep {self.episodes:6d} steps {entry['steps']:8d} "
+                f"[{spec.method}/{spec.human_policy}/seed{spec.seed}] ep {self.episodes:6d} steps {entry['steps']:8d} "
                 f"success {metrics['success_rate']:.3f} collision {metrics['collision_rate']:.3f} "
                 f"time {metrics['nav_time']:.2f} return {metrics['return']:.3f}{val_text}"
             )
@@ -528,14 +541,14 @@ class _Trainer:
         hp = self.hp
 
         def make_train_env() -> Any:
-            return Monitor(build_envs(self.method, spec.pedestrians, wrapper_overrides=spec.wrapper_kwargs, hp=hp))
+            return Monitor(build_envs(self.method, spec.human_policy, wrapper_overrides=spec.wrapper_kwargs, hp=hp))
 
         env: Any = DummyVecEnv([make_train_env])
-        self.eval_env = build_envs(self.method, spec.pedestrians, wrapper_overrides=spec.wrapper_kwargs, hp=hp)
+        self.eval_env = build_envs(self.method, spec.human_policy, wrapper_overrides=spec.wrapper_kwargs, hp=hp)
         checkpoint = _latest_checkpoint(spec.run_dir)
         if checkpoint is not None:
             self.restore(checkpoint, env)
-            self.log(f"[{spec.method}/{spec.pedestrians}/seed{spec.seed}] resumed at episode {self.episodes} ({checkpoint})")
+            self.log(f"[{spec.method}/{spec.human_policy}/seed{spec.seed}] resumed at episode {self.episodes} ({checkpoint})")
         else:
             if hp.normalize:
                 env = VecNormalize(env, **hp.normalize_kwargs)
@@ -544,7 +557,7 @@ class _Trainer:
             self.model = build_model(
                 self.method,
                 env,
-                pedestrians=spec.pedestrians,
+                human_policy=spec.human_policy,
                 seed=spec.seed,
                 overrides=spec.hyperparams,
                 tensorboard_log=tensorboard_log,
@@ -573,7 +586,7 @@ class _Trainer:
         if self.bar is None and spec.progress_bar:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=spec.episodes, initial=self.episodes, unit="ep", desc=f"{spec.method}/{spec.pedestrians}")
+            self.bar = tqdm(total=spec.episodes, initial=self.episodes, unit="ep", desc=f"{spec.method}/{spec.human_policy}")
         if not self.curve:
             self.evaluate_point()  # the curve starts with the untrained policy (the base, for a residual start)
             self.checkpoint()
@@ -593,7 +606,7 @@ class _Trainer:
         self._learn_started = 0.0
         if self.episodes < spec.episodes:  # a deferred Ctrl-C (IRRL) ended learn() early: keep what was learned
             self.checkpoint()
-            raise RunInterrupted(f"{spec.method}/{spec.pedestrians}/seed{spec.seed} stopped at episode {self.episodes}")
+            raise RunInterrupted(f"{spec.method}/{spec.human_policy}/seed{spec.seed} stopped at episode {self.episodes}")
 
 
 def _versions() -> dict[str, str]:
@@ -628,7 +641,9 @@ def _config_record(spec: RunSpec, hp: ZooHyperparams | None) -> dict[str, Any]:
             }
         )
     else:
-        record.update({"env_kwargs": {"human_policy": spec.pedestrians, "robot_visible": True}, "policy": "SocialForcePolicy"})
+        record.update(
+            {"env_kwargs": {"human_policy": spec.human_policy, "robot_visible": True}, "policy": "SocialForcePolicy"}
+        )
     record["versions"] = _versions()
     return record
 
@@ -639,7 +654,7 @@ def _run_base(spec: RunSpec, log: Callable[[str], None]) -> dict[str, Any]:
     from sb3_irrl.evaluation import evaluate_navigation
 
     start = time.perf_counter()
-    env = build_envs(spec.method_info, spec.pedestrians)
+    env = build_envs(spec.method_info, spec.human_policy)
     policy = SocialForcePolicy()
     reference = evaluate_navigation(policy, env, n_episodes=spec.eval_episodes)
     final = evaluate_navigation(policy, env, n_episodes=spec.final_episodes)
@@ -654,7 +669,7 @@ def _run_base(spec: RunSpec, log: Callable[[str], None]) -> dict[str, Any]:
     elapsed = time.perf_counter() - start
     record["timing"] = {"final_eval_s": elapsed, "total_s": elapsed}
     log(
-        f"[sfm/{spec.pedestrians}] {spec.final_episodes} test cases: success {record['final']['success_rate']:.3f} "
+        f"[sfm/{spec.human_policy}] {spec.final_episodes} test cases: success {record['final']['success_rate']:.3f} "
         f"return {record['final']['return']:.3f} ({elapsed:.1f} s)"
     )
     return record
@@ -693,16 +708,16 @@ def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, forc
             f"{spec.run_dir} holds a run made with other settings; remove it, choose another output folder or use --force"
         )
     if status == "done":
-        log(f"[{spec.method}/{spec.pedestrians}/seed{spec.seed}] finished already: {spec.run_dir}/run.json")
+        log(f"[{spec.method}/{spec.human_policy}/seed{spec.seed}] finished already: {spec.run_dir}/run.json")
         return dict(read_json(os.path.join(spec.run_dir, "run.json")))
     os.makedirs(spec.run_dir, exist_ok=True)
     wall = time.perf_counter()
-    hp = hyperparams(spec.method_info, spec.pedestrians, spec.config) if spec.method_info.learns else None  # read once
+    hp = hyperparams(spec.method_info, spec.human_policy, spec.config) if spec.method_info.learns else None  # read once
     header = {
         "format": RUN_FORMAT,
         "method": spec.method,
         "label": spec.method_info.label,
-        "pedestrians": spec.pedestrians,
+        "human_policy": spec.human_policy,
         "seed": spec.seed,
         "config": _config_record(spec, hp),
     }
@@ -758,7 +773,7 @@ def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, forc
     trainer.write_progress("done")
     _remove_checkpoints(spec.run_dir)
     log(
-        f"[{spec.method}/{spec.pedestrians}/seed{spec.seed}] done: {trainer.episodes} episodes, {record['steps']} steps, "
+        f"[{spec.method}/{spec.human_policy}/seed{spec.seed}] done: {trainer.episodes} episodes, {record['steps']} steps, "
         f"{spec.final_episodes} test cases: success {record['final']['success_rate']:.3f} "
         f"return {record['final']['return']:.3f} ({timing['total_s']:.0f} s)"
     )

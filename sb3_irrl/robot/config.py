@@ -27,6 +27,8 @@ import os
 from dataclasses import dataclass, field
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
+from sb3_irrl.envs.task import DEFAULT_HUMAN_POLICY, HumanPolicy, refuse_old_names
+
 __all__ = [
     "EpisodeConfig",
     "FramesConfig",
@@ -200,7 +202,7 @@ class HybridConfig:
     """
 
     n_virtual: int = 2
-    human_policy: Literal["sfm", "orca"] = "sfm"
+    human_policy: HumanPolicy = DEFAULT_HUMAN_POLICY
     cooperative: bool = False
     randomize_attributes: bool = False
     use_detections: bool = True
@@ -243,7 +245,7 @@ class SimRobotConfig:
     cmd_timeout: float = 0.0
     start: list[float] = field(default_factory=lambda: [0.0, -4.0, math.pi / 2])
     n_humans: int = 0
-    human_policy: Literal["sfm", "orca"] = "sfm"
+    human_policy: HumanPolicy = DEFAULT_HUMAN_POLICY
     cooperative: bool = False
     detection_noise: float = 0.0
     detection_range: float = 15.0
@@ -390,6 +392,7 @@ def _convert(value: Any, hint: Any, where: str) -> Any:
 def _from_dict(cls: Any, data: dict[str, Any], where: str = "", base: Any = None) -> Any:
     """``base`` (default ``cls()``) with the settings in ``data`` replaced; nested sections merge key by key."""
     hints = get_type_hints(cls)
+    refuse_old_names(data, where or "the robot configuration")
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = set(data) - names
     if unknown:

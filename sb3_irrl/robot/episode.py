@@ -1,11 +1,9 @@
 """Success, collision, timeout and reward of a step in physical space, decided as the simulator decides them.
 
-:func:`judge_step` applies :class:`~sb3_irrl.envs.CrowdNavEnv`'s rules with that environment's own constants
-(read from an instance, never repeated): the time limit is checked first (``global_time >= time_limit - 1``,
-reward 0, truncated), then collision over the whole step (the distance from the robot to each pedestrian
-along their relative motion during the step, CrowdNav's ``point_to_segment_dist``, imported from the simulator),
-then the goal (``|p_end - goal| < robot_radius``), then the discomfort penalty
-``(d_min - discomfort_dist) * discomfort_penalty_factor * time_step``.
+:func:`judge_step` measures the step (collision over the whole step: the distance from the robot to each pedestrian
+along their relative motion during the step, CrowdNav's ``point_to_segment_dist``, imported from the simulator;
+the goal: ``|p_end - goal| < robot_radius``) and applies the task's own rule,
+:meth:`CrowdNavTask.judge <sb3_irrl.envs.task.CrowdNavTask.judge>`, the one the simulator applies.
 
 The relative motion uses the measured start and end positions of both the robot and each pedestrian (virtual
 pedestrians move straight at their chosen velocity; a detected person's position at the two ends comes from
@@ -21,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sb3_irrl.envs.crowd_nav import CrowdNavEnv, point_to_segment_distance
+from sb3_irrl.envs.task import CrowdNavTask
 
 __all__ = ["StepJudgement", "judge_step"]
 
@@ -46,7 +45,7 @@ class StepJudgement:
 
 
 def judge_step(
-    sim: CrowdNavEnv,
+    task: CrowdNavTask | CrowdNavEnv,
     global_time: float,
     rel_start: np.ndarray,
     rel_end: np.ndarray,
@@ -56,7 +55,7 @@ def judge_step(
 ) -> StepJudgement:
     """Judge one step with the simulator's rules.
 
-    :param sim: a :class:`CrowdNavEnv` carrying the constants (time step and limit, radii, reward)
+    :param task: the task (or a :class:`CrowdNavEnv`, whose task is used)
     :param global_time: episode time at the *start* of the step (``steps * time_step``)
     :param rel_start: (M, 2) pedestrian positions relative to the robot at the start of the step (map axes)
     :param rel_end: (M, 2) the same at the end of the step
@@ -65,6 +64,8 @@ def judge_step(
     :param goal: the goal's map position
     :return: the judgement
     """
+    if isinstance(task, CrowdNavEnv):
+        task = task.task
     rel_start = np.asarray(rel_start, dtype=np.float64).reshape(-1, 2)
     rel_end = np.asarray(rel_end, dtype=np.float64).reshape(-1, 2)
     radii = np.asarray(radii, dtype=np.float64).reshape(-1)
@@ -75,21 +76,14 @@ def judge_step(
     dmin = math.inf
     collided: int | None = None
     if len(radii):
-        gaps = point_to_segment_distance(rel_start, rel_end) - radii - sim.robot_radius
+        gaps = point_to_segment_distance(rel_start, rel_end) - radii - task.robot_radius
         hits = np.flatnonzero(gaps < 0)
         if len(hits):
             collided = int(hits[0])
             dmin = float(gaps[:collided].min()) if collided else math.inf
         else:
             dmin = float(gaps.min())
-    reaching_goal = math.hypot(float(robot_end[0] - goal[0]), float(robot_end[1] - goal[1])) < sim.robot_radius
-    if global_time >= sim.time_limit - 1:
-        return StepJudgement(0.0, False, True, "timeout", dmin, collided)
-    if collided is not None:
-        return StepJudgement(float(sim.collision_penalty), True, False, "collision", dmin, collided)
-    if reaching_goal:
-        return StepJudgement(float(sim.success_reward), True, False, "success", dmin, None)
-    if dmin < sim.discomfort_dist:
-        reward = (dmin - sim.discomfort_dist) * sim.discomfort_penalty_factor * sim.time_step
-        return StepJudgement(float(reward), False, False, None, dmin, None)
-    return StepJudgement(0.0, False, False, None, dmin, None)
+    reaching_goal = math.hypot(float(robot_end[0] - goal[0]), float(robot_end[1] - goal[1])) < task.robot_radius
+    reward, outcome = task.judge(global_time, collided is not None, reaching_goal, dmin)
+    terminated, truncated = task.ends(outcome)
+    return StepJudgement(float(reward), terminated, truncated, outcome, dmin, collided)

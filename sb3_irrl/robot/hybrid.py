@@ -4,7 +4,7 @@ No ROS here (plain numpy), so everything is testable without rclpy:
 
 * :class:`ShuttleFrame`: the circle-crossing frame of one episode (start ``(0, -R)``, goal ``(0, R)``) in the map.
 * :class:`VirtualCrowd`: pedestrians sampled exactly as :class:`~sb3_irrl.envs.CrowdNavEnv` samples its crowd
-  (same code: a private ``CrowdNavEnv`` draws them), placed in the map through the episode's frame, then moved
+  (same code: a private ``CrowdNavEnv`` of the task draws them), placed in the map through the episode's frame, then moved
   by the simulator's own models (:class:`~sb3_irrl.envs.SocialForceCrowd`, :class:`~sb3_irrl.envs.ORCACrowd`)
   around the *real* robot. Both models are rotation invariant, so they run in the map frame directly.
 * :class:`DetectionTracker`: DR-SPAAM gives positions only; a nearest-neighbour tracker with a gate gives each
@@ -16,12 +16,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from sb3_irrl.envs.crowd_models import ORCACrowd, SocialForceCrowd
 from sb3_irrl.envs.crowd_nav import CrowdNavEnv
+from sb3_irrl.envs.task import DEFAULT_HUMAN_POLICY, CrowdNavTask, HumanPolicy, check_human_policy
 from sb3_irrl.robot.geometry import laser_to_map, quaternion_from_yaw, rotation, wrap_angle, yaw_from_quaternion
 
 __all__ = [
@@ -82,30 +82,34 @@ class VirtualCrowd:
     :param human_policy: ``"sfm"`` or ``"orca"``
     :param cooperative: the pedestrians see and avoid the robot (CrowdNav's ``robot_visible``)
     :param randomize_attributes: v_pref U(0.5, 1.5), radius U(0.3, 0.5) per pedestrian
-    :param sim_env_kwargs: the simulator's settings (radii, v_pref, time step, scenario, model arguments)
+    :param task: the simulator's task (radii, v_pref, time step, scenario, model arguments); default
+        :class:`~sb3_irrl.envs.task.CrowdNavTask`'s defaults
     """
 
     def __init__(
         self,
         n_humans: int,
-        human_policy: str = "sfm",
+        human_policy: HumanPolicy = DEFAULT_HUMAN_POLICY,
         cooperative: bool = False,
         randomize_attributes: bool = False,
-        sim_env_kwargs: dict[str, Any] | None = None,
+        task: CrowdNavTask | None = None,
     ) -> None:
         if n_humans < 0:
             raise ValueError(f"n_humans must be >= 0, got {n_humans}")
-        if human_policy not in ("sfm", "orca"):
-            raise ValueError(f"human_policy must be 'sfm' or 'orca', got {human_policy!r}")
         self.n_humans = n_humans
-        self.human_policy = human_policy
+        self.human_policy = check_human_policy(human_policy)
         self.cooperative = cooperative
         self.randomize_attributes = randomize_attributes
-        self.sim_env_kwargs = {k: v for k, v in (sim_env_kwargs or {}).items() if k not in ("n_humans", "max_humans")}
-        reference = CrowdNavEnv(**{**self.sim_env_kwargs, "n_humans": 0, "max_humans": max(n_humans, 1)})
-        self.time_step = reference.time_step
-        self.robot_radius = reference.robot_radius
-        self.model_kwargs = dict(self.sim_env_kwargs.get("human_model_kwargs") or {})
+        #: the task of the virtual crowd: the simulator's, with this crowd's size, model and visibility
+        self.task = (task or CrowdNavTask()).replace(
+            n_humans=n_humans,
+            max_humans=n_humans,
+            human_policy=human_policy,
+            robot_visible=cooperative,
+            randomize_attributes=randomize_attributes,
+        )
+        self.time_step = self.task.time_step
+        self.robot_radius = self.task.robot_radius
         self.positions = np.zeros((0, 2))
         self.velocities = np.zeros((0, 2))
         self.goals = np.zeros((0, 2))
@@ -137,17 +141,7 @@ class VirtualCrowd:
         if self.n_humans == 0:
             self.clear()
             return
-        sampler = CrowdNavEnv(
-            **{
-                **self.sim_env_kwargs,
-                "circle_radius": frame.radius,
-                "n_humans": self.n_humans,
-                "max_humans": self.n_humans,
-                "human_policy": self.human_policy,
-                "robot_visible": self.cooperative,
-                "randomize_attributes": self.randomize_attributes,
-            }
-        )
+        sampler = CrowdNavEnv.from_task(self.task.replace(circle_radius=frame.radius))
         options = {"case": case} if case is not None else None
         sampler.reset(seed=seed, options=options)
         self.positions = frame.points_to_map(sampler.human_positions)
@@ -156,11 +150,7 @@ class VirtualCrowd:
         self.previous_positions = self.positions.copy()
         self.radii = sampler.human_radii.copy()
         self.v_prefs = sampler.human_v_prefs.copy()
-        self._model = (
-            ORCACrowd(time_step=self.time_step, **self.model_kwargs)
-            if self.human_policy == "orca"
-            else SocialForceCrowd(time_step=self.time_step, **self.model_kwargs)
-        )
+        self._model = self.task.make_human_model()
         self._model.reset(self.radii, self.v_prefs, self.robot_radius, self.cooperative)
 
     def choose_velocities(self, robot_position: np.ndarray, robot_velocity: np.ndarray) -> np.ndarray:

@@ -3,7 +3,8 @@
 :class:`RosCrowdNavEnv` has the observation and action spaces of :class:`~sb3_irrl.envs.CrowdNavEnv` built with
 ``config.sim_env`` (same keys, shapes, bounds, dtypes), so a model trained there runs unchanged, wrapped the same
 way (e.g. in :class:`~sb3_irrl.wrappers.ResidualActionWrapper`). Success, collision and timeout and the reward
-are the simulator's (:func:`sb3_irrl.robot.episode.judge_step`, constants read from a ``CrowdNavEnv``).
+are the simulator's (:func:`sb3_irrl.robot.episode.judge_step`: the rule and constants of the task,
+:class:`~sb3_irrl.envs.task.CrowdNavTask`).
 
 **Inputs** (receipt times in this process' monotonic clock): ``/mcl_pose`` (map pose), ``/odom`` (body twist),
 ``/dr_spaam_detections`` (people; laser frame -> map with the latest pose and ``frames.laser_offset``; tracked for
@@ -48,7 +49,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from sb3_irrl.envs.crowd_nav import CrowdNavEnv
+from sb3_irrl.envs.task import CrowdNavTask
 from sb3_irrl.robot.config import RobotConfig, load_config
 from sb3_irrl.robot.episode import judge_step
 from sb3_irrl.robot.hybrid import (
@@ -99,15 +100,15 @@ class RosCrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         super().__init__()
         cfg = config if isinstance(config, RobotConfig) else load_config(config)
         self.config = cfg.validate()
-        # the simulator fixes the spaces and every constant of the task
-        self.sim = CrowdNavEnv(**cfg.sim_env)
-        self.observation_space = self.sim.observation_space  # type: ignore[assignment]
-        self.action_space = self.sim.action_space
-        self.time_step = float(self.sim.time_step)
-        self.v_pref = float(self.sim.robot_v_pref)
-        self.max_humans = int(self.sim.max_humans)
+        #: the simulator's task fixes the spaces and every constant (time step, radii, reward)
+        self.task = CrowdNavTask.from_kwargs(cfg.sim_env)
+        self.observation_space = self.task.observation_space()  # type: ignore[assignment]
+        self.action_space = self.task.action_space()
+        self.time_step = float(self.task.time_step)
+        self.v_pref = float(self.task.robot_v_pref)
+        self.max_humans = self.task.padding
         self.crowd = VirtualCrowd(
-            cfg.hybrid.n_virtual, cfg.hybrid.human_policy, cfg.hybrid.cooperative, cfg.hybrid.randomize_attributes, cfg.sim_env
+            cfg.hybrid.n_virtual, cfg.hybrid.human_policy, cfg.hybrid.cooperative, cfg.hybrid.randomize_attributes, self.task
         )
         h = cfg.hybrid
         self.tracker = DetectionTracker(h.track_gate, h.track_timeout, h.velocity_smoothing)
@@ -360,7 +361,7 @@ class RosCrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
             self.node,
             cfg.frames.map,
             robot,
-            self.sim.robot_radius,
+            self.task.robot_radius,
             self.crowd.positions,
             self.crowd.radii.tolist(),
             snap["track_positions"] if cfg.hybrid.use_detections else np.zeros((0, 2)),
@@ -586,7 +587,7 @@ class RosCrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         keys, positions, _, radii = self._pedestrians(snap)
         rel_end = positions - self._robot_pos
         rel_start = np.array([self._prev_rel.get(k, rel_end[i]) for i, k in enumerate(keys)]).reshape(-1, 2)
-        judgement = judge_step(self.sim, self.global_time, rel_start, rel_end, radii, self._robot_pos, self.goal)
+        judgement = judge_step(self.task, self.global_time, rel_start, rel_end, radii, self._robot_pos, self.goal)
         self.global_time += self.time_step
         self.steps += 1
         terminated, truncated, self.outcome = judgement.terminated, judgement.truncated, judgement.outcome

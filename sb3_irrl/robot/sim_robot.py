@@ -28,6 +28,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from sb3_irrl.envs.task import CrowdNavTask
 from sb3_irrl.robot.config import RobotConfig, load_config
 from sb3_irrl.robot.hybrid import ShuttleFrame, VirtualCrowd, rotation
 
@@ -116,7 +117,9 @@ class SimRobotNode:
         # the "physical" crowd: the simulator's pedestrians, crossing the shuttle circle forever
         start, goal = config.episode.shuttle_points
         self.frame = ShuttleFrame((start[0], start[1]), (goal[0], goal[1]))
-        self.crowd = VirtualCrowd(sim.n_humans, sim.human_policy, sim.cooperative, False, config.sim_env)
+        self.crowd = VirtualCrowd(
+            sim.n_humans, sim.human_policy, sim.cooperative, False, CrowdNavTask.from_kwargs(config.sim_env)
+        )
         self.crowd.reset(self.frame, seed=sim.seed)
         self._crowd_time = time.monotonic()
 

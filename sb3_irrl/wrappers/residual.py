@@ -9,6 +9,7 @@ agent's action into the residual.
 from __future__ import annotations
 
 import importlib
+import inspect
 import math
 from collections.abc import Callable, Mapping
 from typing import Any, SupportsFloat
@@ -67,11 +68,15 @@ def clip_norm(vector: np.ndarray, max_norm: float) -> np.ndarray:
     return out
 
 
-def make_base_policy(base_policy: str | BasePolicy, **kwargs: Any) -> BasePolicy:
+def make_base_policy(
+    base_policy: str | BasePolicy, *, env_defaults: Mapping[str, Any] | None = None, **kwargs: Any
+) -> BasePolicy:
     """Turn a name (``"sfm"``, ``"orca"``, ``"linear"``) or a ``"package.module:Class"`` path into a controller.
 
     :param base_policy: a callable (returned unchanged; ``kwargs`` must then be empty), a key of
         :data:`BASE_POLICIES` or a ``module:attribute`` path to a class / factory
+    :param env_defaults: the environment's settings (e.g. ``{"time_step": 0.25}``), given to the controller for
+        every one of its constructor parameters of that name that ``kwargs`` leaves unset
     :param kwargs: constructor arguments of the named controller
     :return: a callable ``obs -> action``
     """
@@ -86,6 +91,12 @@ def make_base_policy(base_policy: str | BasePolicy, **kwargs: Any) -> BasePolicy
         raise ValueError(f"unknown base_policy {base_policy!r}: use one of {sorted(BASE_POLICIES)} or 'module:Class'")
     module_name, attribute = path.split(":", 1)
     factory = getattr(importlib.import_module(module_name), attribute)
+    if env_defaults:
+        try:
+            parameters = inspect.signature(factory).parameters
+        except (TypeError, ValueError):  # pragma: no cover - a builtin without a signature
+            parameters = {}  # type: ignore[assignment]
+        kwargs = {**{k: v for k, v in env_defaults.items() if k in parameters}, **kwargs}
     policy = factory(**kwargs)
     if not callable(policy):
         raise ValueError(f"base_policy {base_policy!r} did not produce a callable controller")
@@ -119,7 +130,9 @@ class ResidualActionWrapper(gym.Wrapper):
     :param env: environment with a Dict observation space and a symmetric Box action space ``(2,)``
     :param base_policy: callable ``obs -> action`` (``SocialForcePolicy``, ``ORCAPolicy``,
         ``LinearPolicy``, or a user's own), or a name / ``module:Class`` path, see :func:`make_base_policy`.
-        If it has a ``reset()`` method, it is called on every ``env.reset``.
+        If it has a ``reset()`` method, it is called on every ``env.reset``. A controller given by name gets the
+        environment's control period (``env.unwrapped.time_step``) as its ``time_step`` unless
+        ``base_policy_kwargs`` sets one.
     :param residual_scale: bound of each residual component, in the action's units; ``None`` means
         ``DEFAULT_RESIDUAL_FRACTION * v_pref``
     :param v_pref: maximum speed of the executed action; ``None`` reads it from ``env.action_space.high[0]``
@@ -155,7 +168,9 @@ class ResidualActionWrapper(gym.Wrapper):
             raise ValueError(f"residual_scale must be a positive finite number, got {residual_scale!r}")
         self.v_pref = float(v_pref)
         self.residual_scale = float(residual_scale)
-        self.base_policy = make_base_policy(base_policy, **(base_policy_kwargs or {}))
+        time_step = getattr(env.unwrapped, "time_step", None)
+        env_defaults = {"time_step": float(time_step)} if isinstance(time_step, (int, float)) else None
+        self.base_policy = make_base_policy(base_policy, env_defaults=env_defaults, **(base_policy_kwargs or {}))
 
         self.observation_space = spaces.Dict(
             {
