@@ -13,16 +13,12 @@ the robot's self-loop) and how much ``Q`` moves when the nearest pedestrian is m
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 
 import numpy as np
 import torch as th
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from irrl_crowd import make_env
-
 from sb3_irrl import IRRL
+from sb3_irrl.experiments.hyperparams import make_env
 
 
 def main() -> None:
@@ -33,7 +29,7 @@ def main() -> None:
     parser.add_argument("--cases", type=int, default=200)
     args = parser.parse_args()
     th.set_num_threads(1)
-    env = make_env(args.human_policy, args.residual_scale)
+    env = make_env(args.human_policy, wrapper_kwargs={"residual_scale": args.residual_scale})
     model = IRRL.load(args.model, env=env)
     episodes: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {"collision": [], "success": [], "timeout": []}
     all_obs: list[dict[str, np.ndarray]] = []

@@ -7,7 +7,7 @@ the deterministic (deployed) policy on the first ``--curve-cases`` CrowdNav test
 episodes, then the *final* model (no selection) on all ``--final-cases`` test cases. One JSON file per run;
 ``--summarize`` prints the table against the SFM base and draws every seed's learning curve.
 
-    python experiments/defaults_check.py --pedestrians sfm orca --seeds 0 1 2 3 4 --jobs 2 --out results/defaults
+    python experiments/defaults_check.py --human-policy sfm orca --seeds 0 1 2 3 4 --jobs 2 --out results/defaults
     python experiments/defaults_check.py --summarize results/defaults
 """
 
@@ -31,7 +31,7 @@ def _metrics(result: Any) -> dict[str, float]:
     }
 
 
-def run_one(pedestrians: str, seed: int, steps: int, every: int, curve_cases: int, final_cases: int, out: str) -> str:
+def run_one(human_policy: str, seed: int, steps: int, every: int, curve_cases: int, final_cases: int, out: str) -> str:
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -42,12 +42,12 @@ def run_one(pedestrians: str, seed: int, steps: int, every: int, curve_cases: in
     from sb3_irrl.wrappers import ResidualActionWrapper
 
     torch.set_num_threads(1)
-    path = os.path.join(out, f"{pedestrians}_seed{seed}.json")
+    path = os.path.join(out, f"{human_policy}_seed{seed}.json")
     if os.path.exists(path):
         return path
 
     def make_env() -> Any:
-        return ResidualActionWrapper(CrowdNavEnv(human_policy=pedestrians), SocialForcePolicy())
+        return ResidualActionWrapper(CrowdNavEnv(human_policy=human_policy), SocialForcePolicy())
 
     model = IRRL("GNNPolicy", make_env(), seed=seed)  # the line under test: every argument at its default
     eval_env = make_env()
@@ -58,7 +58,7 @@ def run_one(pedestrians: str, seed: int, steps: int, every: int, curve_cases: in
         metrics = _metrics(evaluate_navigation(model, eval_env, curve_cases))
         model.policy.set_training_mode(True)
         curve.append({"episode": episode, "steps": model.num_timesteps, **metrics})
-        print(f"[{pedestrians}/seed{seed}] episode {episode:5d} success {metrics['success']:.2f}", flush=True)
+        print(f"[{human_policy}/seed{seed}] episode {episode:5d} success {metrics['success']:.2f}", flush=True)
 
     class Curve(BaseCallback):
         episodes = 0
@@ -76,9 +76,9 @@ def run_one(pedestrians: str, seed: int, steps: int, every: int, curve_cases: in
     seconds = time.perf_counter() - started
     final = _metrics(evaluate_navigation(model, eval_env, final_cases))
     os.makedirs(out, exist_ok=True)
-    model.save(os.path.join(out, f"{pedestrians}_seed{seed}.zip"))
+    model.save(os.path.join(out, f"{human_policy}_seed{seed}.zip"))
     record = {
-        "pedestrians": pedestrians,
+        "human_policy": human_policy,
         "seed": seed,
         "steps": steps,
         "episodes": callback.episodes,
@@ -91,13 +91,18 @@ def run_one(pedestrians: str, seed: int, steps: int, every: int, curve_cases: in
     return path
 
 
-def base_metrics(pedestrians: str, cases: int) -> dict[str, float]:
+def base_metrics(human_policy: str, cases: int) -> dict[str, float]:
     from sb3_irrl.controllers import SocialForcePolicy
     from sb3_irrl.envs import CrowdNavEnv
     from sb3_irrl.evaluation import evaluate_navigation
 
-    env = CrowdNavEnv(human_policy=pedestrians)
+    env = CrowdNavEnv(human_policy=human_policy)
     return _metrics(evaluate_navigation(SocialForcePolicy(), env, cases))
+
+
+def _human_policy(record: dict[str, Any]) -> str:
+    """The pedestrian model of a result file (files written before the rename call it ``pedestrians``)."""
+    return str(record.get("human_policy", record.get("pedestrians")))
 
 
 def summarize(folder: str, label: str = "IRRL defaults") -> None:
@@ -113,12 +118,12 @@ def summarize(folder: str, label: str = "IRRL defaults") -> None:
     for path in sorted(glob.glob(os.path.join(folder, "*_seed*.json"))):
         with open(path) as handle:
             runs.append(json.load(handle))
-    peds = sorted({r["pedestrians"] for r in runs})
+    peds = sorted({_human_policy(r) for r in runs})
     lines = ["| pedestrians | policy | seeds | success | collision | time [s] | return | per seed (success / collision) |"]
     lines.append("|---|---|---:|:-:|:-:|:-:|:-:|---|")
     fig, axes = plt.subplots(1, len(peds), figsize=(6 * len(peds), 4), squeeze=False)
     for ax, ped in zip(axes[0], peds, strict=True):
-        chosen = sorted((r for r in runs if r["pedestrians"] == ped), key=lambda r: r["seed"])
+        chosen = sorted((r for r in runs if _human_policy(r) == ped), key=lambda r: r["seed"])
         base = base_metrics(ped, 500)
         curve_cases = 100
         base_curve = base_metrics(ped, curve_cases)
@@ -152,7 +157,7 @@ def summarize(folder: str, label: str = "IRRL defaults") -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--pedestrians", nargs="+", default=["sfm", "orca"], choices=["sfm", "orca"])
+    parser.add_argument("--human-policy", nargs="+", default=["sfm", "orca"], choices=["sfm", "orca"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--steps", type=int, default=30_000, help="learn(N): environment steps per run")
     parser.add_argument("--every", type=int, default=100, help="curve point every K training episodes")
@@ -166,7 +171,7 @@ def main() -> None:
     if args.summarize:
         summarize(args.summarize, args.label)
         return
-    jobs = [(p, s) for s in args.seeds for p in args.pedestrians]
+    jobs = [(p, s) for s in args.seeds for p in args.human_policy]
     fixed = (args.steps, args.every, args.curve_cases, args.final_cases, args.out)
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         for path in pool.map(run_one, *zip(*[(p, s, *fixed) for p, s in jobs], strict=True)):

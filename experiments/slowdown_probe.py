@@ -11,16 +11,12 @@ is what a learner that starts at the base with a small exploration noise sees fi
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 from collections.abc import Callable
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from irrl_crowd import make_env
-
 from sb3_irrl.evaluation import evaluate_navigation
+from sb3_irrl.experiments.hyperparams import make_env
 
 
 def slow_down(k: float) -> Callable[[dict[str, np.ndarray]], np.ndarray]:
@@ -45,7 +41,7 @@ def main() -> None:
     print("| slow-down k [m/s] | success | collision | time [s] | return |")
     print("|---:|:-:|:-:|:-:|:-:|")
     for k in args.k:
-        env = make_env(args.human_policy, args.residual_scale)
+        env = make_env(args.human_policy, wrapper_kwargs={"residual_scale": args.residual_scale})
         m = evaluate_navigation(slow_down(k), env, n_episodes=args.cases).as_dict()
         print(
             f"| {k:.2f} | {m['success_rate']:.3f} | {m['collision_rate']:.3f} | {m['nav_time']:.2f} | {m['return']:.3f} |",

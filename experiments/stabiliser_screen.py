@@ -6,7 +6,7 @@ Every ``--eval-every`` training episodes the deterministic policy of the online 
 decays the actor's rate linearly to ``f`` times its initial value over the episode budget. Writes ``--out`` (JSON)
 and the model beside it.
 
-    python experiments/stabiliser_screen.py --pedestrians orca --seed 0 --episodes 1000 --actor-decay 0 \\
+    python experiments/stabiliser_screen.py --human-policy orca --seed 0 --episodes 1000 --actor-decay 0 \\
         --hyperparams "$(cat experiments/results/irrl_stabilisers/setting_K.json)" --out results/screen/K_orca_0.json
 """
 
@@ -32,7 +32,7 @@ def main() -> None:
     from sb3_irrl.wrappers import ResidualActionWrapper
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--pedestrians", choices=["sfm", "orca"], required=True)
+    parser.add_argument("--human-policy", choices=["sfm", "orca"], required=True)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--hyperparams", default="{}", help="JSON IRRL constructor arguments")
@@ -55,7 +55,7 @@ def main() -> None:
 
     def make_env() -> Any:
         return ResidualActionWrapper(
-            CrowdNavEnv(human_policy=args.pedestrians), SocialForcePolicy(), residual_scale=args.residual_scale
+            CrowdNavEnv(human_policy=args.human_policy), SocialForcePolicy(), residual_scale=args.residual_scale
         )
 
     model = IRRL("GNNPolicy", make_env(), seed=args.seed, **kwargs)
