@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_irrl.wrappers.residual import clip_norm
+from sb3_irrl.common.clipping import clip_norm
 
 __all__ = ["SocialForcePolicy"]
 
