@@ -5,7 +5,7 @@ The workflow of the paper's real-world experiment as one resumable command::
     sb3-irrl online --model pretrained.zip --config robot.yaml --out runs/lab1 \\
         --eval-episodes 50 --learn-episodes 100
 
-(or ``python -m sb3_irrl.robot.online ...``). Phases: ``before`` (the pre-trained model, deterministic actions,
+(or ``python -m sb3_irrl.experiments.online ...``). Phases: ``before`` (the pre-trained model, deterministic actions,
 no learning), ``learn`` (IRRL, one update per control step, stochastic actions), ``after`` (the adapted model,
 deterministic). Every episode appends a row to ``episodes.csv`` and records the topics into
 ``bags/<phase>_<NNN>/`` (rosbag2, through the ``rosbags`` library). After each learning episode the learner is
@@ -24,50 +24,30 @@ The environment is :class:`~sb3_irrl.robot.ros_env.RosCrowdNavEnv` wrapped in
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import math
 import os
 import signal
 import subprocess
 import sys
-import tempfile
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-import numpy as np
-
-from sb3_irrl.evaluation import EpisodeRecord, NavigationMetrics, summarize_episodes
+from sb3_irrl.evaluation import NavigationMetrics, summarize_episodes
+from sb3_irrl.experiments.online_log import (
+    CSV_FIELDS,
+    PHASES,
+    EpisodeLog,
+    atomic_write,
+    format_table_ii,
+    read_rows,
+    record_from_row,
+    save_model_atomically,
+    write_rows,
+)
 from sb3_irrl.robot.config import RobotConfig, load_config
 
 __all__ = ["CSV_FIELDS", "OnlineSettings", "add_parser", "format_table_ii", "main", "run_online"]
-
-#: columns of ``episodes.csv``
-CSV_FIELDS = (
-    "phase",
-    "index",
-    "outcome",
-    "counted",
-    "steps",
-    "nav_time",
-    "return",
-    "sum_reward",
-    "min_dist",
-    "collided_with",
-    "latency_p50_ms",
-    "latency_p99_ms",
-    "latency_max_ms",
-    "late_steps",
-    "invalid_actions",
-    "max_detected",
-    "max_dropped",
-    "wall_seconds",
-    "timesteps",
-    "bag",
-)
-PHASES = ("before", "learn", "after")
 
 
 @dataclass
@@ -108,172 +88,6 @@ class OnlineSettings:
     verbose: bool = True
 
 
-# ---------------------------------------------------------------------------------------------- files
-def _atomic_write(path: str, text: str) -> None:
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp_")
-    with os.fdopen(fd, "w", encoding="utf-8") as handle:
-        handle.write(text)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
-    _fsync_dir(directory)
-
-
-def _fsync_dir(directory: str) -> None:
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:  # pragma: no cover
-        return
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _save_model_atomically(model: Any, path: str) -> None:
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp_", suffix=".zip")
-    os.close(fd)
-    model.save(tmp)
-    with open(tmp, "rb") as handle:
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
-    _fsync_dir(directory)
-
-
-def _read_rows(path: str) -> list[dict[str, str]]:
-    if not os.path.exists(path):
-        return []
-    with open(path, newline="", encoding="utf-8") as handle:
-        return list(csv.DictReader(handle))
-
-
-def _write_rows(path: str, rows: list[dict[str, Any]]) -> None:
-    from io import StringIO
-
-    buffer = StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(CSV_FIELDS), lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: row.get(k, "") for k in CSV_FIELDS})
-    _atomic_write(path, buffer.getvalue())
-
-
-# ---------------------------------------------------------------------------------------------- episodes
-class EpisodeLog:
-    """Per-step bookkeeping of one episode (from the env's ``info``)."""
-
-    def __init__(self, env: Any) -> None:
-        self.env = env
-        self.rewards: list[float] = []
-        self.min_dist = math.inf
-        self.outcome: str | None = None
-        self.nav_time = math.nan
-        self.collided_with = ""
-        self.max_detected = 0
-        self.max_dropped = 0
-        self.invalid = 0
-        self.late = 0
-        self.latencies: list[float] = []
-        self.started = time.monotonic()
-
-    def add(self, reward: float, info: dict[str, Any]) -> None:
-        self.rewards.append(float(reward))
-        self.min_dist = min(self.min_dist, float(info.get("min_dist", math.inf)))
-        self.max_detected = max(self.max_detected, int(info.get("n_detected", 0)))
-        self.max_dropped = max(self.max_dropped, int(info.get("n_humans_dropped", 0)))
-        self.invalid += int(bool(info.get("invalid_action", False)))
-        self.late += int(bool(info.get("late", False)))
-        if "control_latency" in info:
-            self.latencies.append(float(info["control_latency"]))
-        if info.get("outcome") is not None:
-            self.outcome = str(info["outcome"])
-            self.nav_time = float(info.get("nav_time", math.nan))
-            self.collided_with = str(info.get("collided_with", ""))
-
-    def row(self, phase: str, index: int, timesteps: int, bag: str) -> dict[str, Any]:
-        lat = np.asarray(self.latencies) * 1e3 if self.latencies else np.array([math.nan])
-        counted = self.outcome in ("success", "collision", "timeout")
-        record = self.record() if counted else None
-        return {
-            "phase": phase,
-            "index": index,
-            "outcome": self.outcome or "unfinished",
-            "counted": int(counted),
-            "steps": len(self.rewards),
-            "nav_time": f"{self.nav_time:.3f}",
-            "return": f"{record.discounted_return:.6f}" if record else "",
-            "sum_reward": f"{sum(self.rewards):.6f}",
-            "min_dist": f"{self.min_dist:.4f}",
-            "collided_with": self.collided_with,
-            "latency_p50_ms": f"{np.percentile(lat, 50):.3f}",
-            "latency_p99_ms": f"{np.percentile(lat, 99):.3f}",
-            "latency_max_ms": f"{np.max(lat):.3f}",
-            "late_steps": self.late,
-            "invalid_actions": self.invalid,
-            "max_detected": self.max_detected,
-            "max_dropped": self.max_dropped,
-            "wall_seconds": f"{time.monotonic() - self.started:.2f}",
-            "timesteps": timesteps,
-            "bag": bag,
-        }
-
-    def record(self) -> EpisodeRecord:
-        assert self.outcome is not None
-        return EpisodeRecord.from_rewards(
-            self.rewards,
-            self.outcome,
-            time=self.nav_time,
-            time_step=self.env.time_step,
-            v_pref=self.env.v_pref,
-            min_dist=self.min_dist,
-        )
-
-
-def record_from_row(row: dict[str, str], time_step: float, v_pref: float) -> EpisodeRecord | None:
-    """Rebuild the metrics record of a counted CSV row (rewards are not stored: the return is)."""
-    if str(row.get("counted")) != "1":
-        return None
-    steps = int(row["steps"])
-    return EpisodeRecord(
-        case=None,
-        outcome=row["outcome"],
-        steps=steps,
-        time=float(row["nav_time"]),
-        rewards=(),
-        discounted_return=float(row["return"]),
-        crowdnav_return=math.nan,
-        min_dist=float(row["min_dist"]),
-    )
-
-
-def format_table_ii(results: dict[str, NavigationMetrics], environment: str, fmt: str = "markdown") -> str:
-    """The paper's Table II: rows ``Before``/``After``, columns success, collision, exec. time, return.
-
-    :param results: ``{"Before": metrics, "After": metrics}`` (either may be missing)
-    :param environment: the environment label (``"virtual pedestrians"``)
-    :param fmt: ``"markdown"`` or ``"csv"``
-    """
-    header = ["Environment", "Method", "Success ↑", "Collision ↓", "Exec. time [s] ↓", "Return ↑"]
-    rows = []
-    for i, (method, m) in enumerate(results.items()):
-        label = f"{environment}, {m.n_episodes} trials" if i == 0 else ""
-        rows.append(
-            [label, method, f"{m.success_rate:.3f}", f"{m.collision_rate:.3f}", f"{m.nav_time:.2f}", f"{m.return_:.3f}"]
-        )
-    if fmt == "csv":
-        lines = ["environment,method,n_episodes,success_rate,collision_rate,nav_time,return"]
-        for method, m in results.items():
-            lines.append(
-                f"{environment},{method},{m.n_episodes},{m.success_rate:.6f},{m.collision_rate:.6f},{m.nav_time:.6f},{m.return_:.6f}"
-            )
-        return "\n".join(lines) + "\n"
-    out = ["| " + " | ".join(header) + " |", "|---|---|:-:|:-:|:-:|:-:|"]
-    out += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(out) + "\n"
-
-
 # ---------------------------------------------------------------------------------------------- the run
 class _StopAtEpisodeEnd:
     """SB3 callback: stop ``learn()`` when the episode ends; log every step."""
@@ -303,7 +117,7 @@ def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], 
     from sb3_irrl.algorithms.irrl import IRRL
     from sb3_irrl.robot.recorder import BagRecorder, default_topics
     from sb3_irrl.robot.ros_env import RosCrowdNavEnv
-    from sb3_irrl.wrappers.residual import ResidualActionWrapper, make_base_policy
+    from sb3_irrl.wrappers.residual import ResidualActionWrapper
 
     s = settings
     if s.eval_episodes < 0 or s.learn_episodes < 0 or (s.eval_after is not None and s.eval_after < 0):
@@ -340,11 +154,8 @@ def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], 
         source = ckpt_path if os.path.exists(ckpt_path) else s.model
         probe = IRRL.load(source, device="cpu")
         residual_scale = s.residual_scale if s.residual_scale is not None else float(probe.action_space.high[0])  # type: ignore[attr-defined]
-        base_kwargs = {"v_pref": env.v_pref, **s.base_policy_kwargs}
-        if s.base_policy.lower() in ("sfm", "social_force", "orca"):
-            base_kwargs.setdefault("time_step", env.time_step)
-        base = make_base_policy(s.base_policy, **base_kwargs)
-        wrapped = ResidualActionWrapper(env, base, residual_scale=residual_scale)
+        base_kwargs = {"v_pref": env.v_pref, **s.base_policy_kwargs}  # the time step: the wrapper gives the env's
+        wrapped = ResidualActionWrapper(env, s.base_policy, residual_scale=residual_scale, base_policy_kwargs=base_kwargs)
         if wrapped.observation_space != probe.observation_space:
             raise ValueError(
                 "the model's observation space differs from the robot environment's: set sim_env in the robot "
@@ -352,7 +163,7 @@ def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], 
                 f"{wrapped.observation_space}"
             )
         del probe
-        rows = _read_rows(csv_path)
+        rows = read_rows(csv_path)
         recorder = BagRecorder(env.node, default_topics(cfg)) if s.record_bags else None
 
         def load_learner(path: str) -> Any:
@@ -366,14 +177,14 @@ def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], 
         # they are dropped and redone
         done = {**state["done"], "learn": learned}
         rows = [row for row in rows if int(row["index"]) < done[row["phase"]]]
-        _write_rows(csv_path, rows)
+        write_rows(csv_path, rows)
 
         def bag_path(phase: str, index: int) -> str:
             return os.path.join(s.out_dir, "bags", f"{phase}_{index:03d}")
 
         def finish(row: dict[str, Any]) -> None:
             rows.append(row)
-            _write_rows(csv_path, rows)
+            write_rows(csv_path, rows)
             if on_episode is not None:
                 on_episode(row)
             log(
@@ -404,7 +215,7 @@ def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], 
                     index += 1
                     attempt = 0
                     state["done"][phase] = index
-                    _atomic_write(state_path, json.dumps(state, indent=2))
+                    atomic_write(state_path, json.dumps(state, indent=2))
                 else:  # an aborted episode (stale inputs) does not count: redo it
                     log(f"[{phase} {index}] {row['outcome']}: repeated")
                     attempt += 1
@@ -427,12 +238,12 @@ def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], 
             finish(episode.row("learn", learned, int(learner.num_timesteps), os.path.relpath(bag, s.out_dir) if bag else ""))
             learned += 1
             learner.online_learn_episodes = learned
-            _save_model_atomically(learner, ckpt_path)
+            save_model_atomically(learner, ckpt_path)
             state["done"]["learn"] = learned
-            _atomic_write(state_path, json.dumps(state, indent=2))
+            atomic_write(state_path, json.dumps(state, indent=2))
         evaluate("after", learner, eval_after, 10_000)
         state["finished"] = True
-        _atomic_write(state_path, json.dumps(state, indent=2))
+        atomic_write(state_path, json.dumps(state, indent=2))
     finally:
         env.close()
         if sim_process is not None and sim_process.poll() is None:
@@ -446,8 +257,8 @@ def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], 
             metrics[label] = summarize_episodes(records)
     table = format_table_ii(metrics, s.environment_label) if metrics else ""
     if table:
-        _atomic_write(os.path.join(s.out_dir, "table.md"), table)
-        _atomic_write(os.path.join(s.out_dir, "table.csv"), format_table_ii(metrics, s.environment_label, fmt="csv"))
+        atomic_write(os.path.join(s.out_dir, "table.md"), table)
+        atomic_write(os.path.join(s.out_dir, "table.csv"), format_table_ii(metrics, s.environment_label, fmt="csv"))
     return {"table": table, "metrics": {k: v.as_dict() for k, v in metrics.items()}, "rows": rows, "settings": asdict(s)}
 
 
@@ -503,8 +314,8 @@ def _run_from_args(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m sb3_irrl.robot.online ...``"""
-    parser = argparse.ArgumentParser(prog="python -m sb3_irrl.robot.online", description=__doc__.split("\n\n")[0])
+    """``python -m sb3_irrl.experiments.online ...``"""
+    parser = argparse.ArgumentParser(prog="python -m sb3_irrl.experiments.online", description=__doc__.split("\n\n")[0])
     _add_arguments(parser)
     return _run_from_args(parser.parse_args(argv))
 

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import atexit
 import contextlib
-import json
 import math
 import os
 import signal
@@ -56,32 +55,17 @@ from sb3_irrl.robot.hybrid import (
     DetectionTracker,
     ShuttleFrame,
     VirtualCrowd,
-    laser_to_map,
     merge_humans,
     rotation,
     wrap_angle,
 )
+from sb3_irrl.robot.motions import ResetMotions
+from sb3_irrl.robot.ros_bridge import RosBridge
 
 __all__ = ["RosCrowdNavEnv"]
 
 
-class _Inputs:
-    """Latest input messages with their receipt times (filled by the executor thread)."""
-
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.pose: tuple[float, float, float] | None = None
-        self.pose_time = -math.inf
-        self.twist: tuple[float, float, float] = (0.0, 0.0, 0.0)
-        self.odom_time = -math.inf
-        self.detections_time = -math.inf
-        self.goal: tuple[float, float] | None = None
-        self.goal_time = -math.inf
-        self.safety: dict[str, Any] = {}
-        self.safety_time = -math.inf
-
-
-class RosCrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
+class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
     """The robot as a CrowdNav environment over ROS 2 (see the module docstring).
 
     :param config: a :class:`RobotConfig`, a path to a YAML/JSON file, or None for the defaults
@@ -112,22 +96,11 @@ class RosCrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         )
         h = cfg.hybrid
         self.tracker = DetectionTracker(h.track_gate, h.track_timeout, h.velocity_smoothing)
-        self._inputs = _Inputs()
         self._closed = False
-        self.callback_errors = 0
-        self._safety_process: subprocess.Popen[bytes] | None = None
-        self._safety_node: Any = None
-
-        import rclpy
-        from rclpy.signals import SignalHandlerOptions
-
-        self._rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.bridge = RosBridge(cfg, self.tracker)
         try:
-            self._setup_node()
             if cfg.safety.spawn_process:
-                self._start_safety_process(ready_timeout)
+                self.bridge.start_safety_process(ready_timeout)
         except BaseException:
             self.close()
             raise
@@ -157,155 +130,37 @@ class RosCrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.latencies: list[float] = []
         self.tick_errors: list[float] = []
 
-    # ------------------------------------------------------------------ ROS set-up
-    def _setup_node(self) -> None:
-        from geometry_msgs.msg import PoseArray, PoseStamped, PoseWithCovarianceStamped, TwistStamped
-        from nav_msgs.msg import Odometry
-        from rclpy.executors import SingleThreadedExecutor
-        from std_msgs.msg import String
-        from visualization_msgs.msg import MarkerArray
+    # ------------------------------------------------------------------ the ROS side
+    @property
+    def node(self) -> Any:
+        """The environment's ROS 2 node."""
+        return self.bridge.node
 
-        from sb3_irrl.robot import ros_io
+    @property
+    def _safety_process(self) -> subprocess.Popen[bytes] | None:
+        return self.bridge.safety_process
 
-        cfg = self.config
-        t = cfg.topics
-        self._ros_io = ros_io
-        self.node = self._rclpy.create_node(f"{cfg.node_name}_env", context=self.context, start_parameter_services=False)
-        node = self.node
-        node.create_subscription(PoseWithCovarianceStamped, t.pose.name, self._on_pose, ros_io.qos(t.pose))
-        node.create_subscription(Odometry, t.odom.name, self._on_odom, ros_io.qos(t.odom))
-        node.create_subscription(PoseArray, t.detections.name, self._on_detections, ros_io.qos(t.detections))
-        node.create_subscription(PoseStamped, t.goal.name, self._on_goal, ros_io.qos(t.goal))
-        node.create_subscription(String, t.safety_status.name, self._on_safety, ros_io.qos(t.safety_status))
-        self._marker_pub = node.create_publisher(MarkerArray, t.markers.name, ros_io.qos(t.markers))
-        self._TwistStamped = TwistStamped
-        self._executor: Any = SingleThreadedExecutor(context=self.context)
-        self._executor.add_node(node)
-        if cfg.safety.spawn_process:
-            self._request_pub = node.create_publisher(TwistStamped, t.cmd_request.name, ros_io.qos(t.cmd_request))
-        else:
-            from sb3_irrl.robot.safety import SafetyNode
+    @property
+    def callback_errors(self) -> int:
+        """Callbacks that raised (reported and skipped by the executor thread)."""
+        return self.bridge.callback_errors
 
-            safety_node = self._rclpy.create_node(
-                f"{cfg.node_name}_safety", context=self.context, start_parameter_services=False
-            )
-            self._safety_node = SafetyNode(cfg, node=safety_node)
-            self._executor.add_node(safety_node)
-        self._spin_thread = threading.Thread(target=self._spin, name="irrl-ros-executor", daemon=True)
-        self._spin_thread.start()
-
-    def _spin(self) -> None:
-        while not self._closed and self.context.ok():
-            try:
-                self._executor.spin_once(timeout_sec=0.05)
-            except Exception as error:
-                if self._closed or not self.context.ok():  # shutdown races: the context went away
-                    break
-                # a failing callback must not leave the environment blind: report it and go on
-                self.callback_errors += 1
-                self.node.get_logger().error(f"callback failed: {error!r}")
-
-    def _start_safety_process(self, ready_timeout: float) -> None:
-        from sb3_irrl.robot.launch import module_command
-
-        cmd = module_command("sb3_irrl.robot.safety", ["--config-json", json.dumps(self.config.to_dict()), "--parent-death"])
-        self._safety_process = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
-        if ready_timeout <= 0:
-            return
-        deadline = time.monotonic() + ready_timeout
-        while time.monotonic() < deadline:
-            if self._safety_process.poll() is not None:
-                raise RuntimeError(f"the safety gate process exited with code {self._safety_process.returncode}")
-            with self._inputs.lock:
-                if self._inputs.safety_time > -math.inf:
-                    return
-            time.sleep(0.05)
-        raise RuntimeError(
-            f"the safety gate sent no status on {self.config.topics.safety_status.name} within {ready_timeout} s"
-        )
-
-    # ------------------------------------------------------------------ callbacks (executor thread)
-    def _on_pose(self, msg: Any) -> None:
-        pose = self._ros_io.pose2d_from_msg(msg.pose.pose)
-        with self._inputs.lock:
-            self._inputs.pose = pose
-            self._inputs.pose_time = time.monotonic()
-
-    def _on_odom(self, msg: Any) -> None:
-        twist = msg.twist.twist
-        with self._inputs.lock:
-            self._inputs.twist = (float(twist.linear.x), float(twist.linear.y), float(twist.angular.z))
-            self._inputs.odom_time = time.monotonic()
-
-    def _on_detections(self, msg: Any) -> None:
-        now = time.monotonic()
-        points = self._ros_io.poses_from_pose_array(msg)
-        cfg = self.config
-        with self._inputs.lock:
-            self._inputs.detections_time = now
-            pose = self._inputs.pose
-            if msg.header.frame_id != cfg.frames.map:
-                if pose is None:
-                    return
-                offset = cfg.frames.laser_offset
-                points = laser_to_map(points, pose, (offset[0], offset[1], offset[2]))
-            roi = cfg.hybrid.roi
-            if roi is not None and len(points):
-                inside = (
-                    (points[:, 0] >= roi[0]) & (points[:, 0] <= roi[1]) & (points[:, 1] >= roi[2]) & (points[:, 1] <= roi[3])
-                )
-                points = points[inside]
-            self.tracker.update(points, now)
-
-    def _on_goal(self, msg: Any) -> None:
-        with self._inputs.lock:
-            self._inputs.goal = (float(msg.pose.position.x), float(msg.pose.position.y))
-            self._inputs.goal_time = time.monotonic()
-
-    def _on_safety(self, msg: Any) -> None:
-        try:
-            status = json.loads(msg.data)
-        except ValueError:
-            return
-        with self._inputs.lock:
-            self._inputs.safety = status
-            self._inputs.safety_time = time.monotonic()
-
-    # ------------------------------------------------------------------ commands
     def _send(self, vx: float, vy: float, wz: float = 0.0) -> None:
         """A velocity request to the gate (body frame)."""
-        if self._closed:
-            return
-        if self._safety_node is not None:
-            self._safety_node.request(vx, vy, wz)
-            return
-        msg = self._TwistStamped()
-        msg.header.stamp = self.node.get_clock().now().to_msg()
-        msg.header.frame_id = self.config.frames.base
-        msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z = float(vx), float(vy), float(wz)
-        self._request_pub.publish(msg)
+        if not self._closed:
+            self.bridge.send(vx, vy, wz)
 
     def stop(self) -> None:
         """Request zero velocity now."""
         self._send(0.0, 0.0, 0.0)
 
-    # ------------------------------------------------------------------ state
     def _snapshot(self, now: float) -> dict[str, Any]:
-        inp = self._inputs
-        with inp.lock:
-            ids, positions, velocities = self.tracker.current(now)
-            return {
-                "pose": inp.pose,
-                "twist": inp.twist,
-                "ages": {"pose": now - inp.pose_time, "odom": now - inp.odom_time, "detections": now - inp.detections_time},
-                "goal": inp.goal,
-                "safety": dict(inp.safety),
-                "safety_age": now - inp.safety_time,
-                "track_ids": list(ids),
-                "track_positions": positions.copy(),
-                "track_velocities": velocities.copy(),
-            }
+        return self.bridge.snapshot(now)
 
+    def _check_safety_process(self) -> None:
+        self.bridge.check_safety_process()
+
+    # ------------------------------------------------------------------ state
     def _stale(self, snap: dict[str, Any]) -> list[str]:
         s = self.config.safety
         return [name for name in s.required_inputs if snap["ages"][name] > s.input_timeouts[name]]
@@ -355,99 +210,17 @@ class RosCrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         return {"robot": robot, "humans": humans, "mask": mask}, info
 
     def _publish_markers(self, snap: dict[str, Any]) -> None:
-        cfg = self.config
         robot = (float(self._robot_pos[0]), float(self._robot_pos[1]), self._robot_yaw) if snap["pose"] is not None else None
-        markers = self._ros_io.make_markers(
-            self.node,
-            cfg.frames.map,
+        self.bridge.publish_markers(
             robot,
             self.task.robot_radius,
             self.crowd.positions,
             self.crowd.radii.tolist(),
-            snap["track_positions"] if cfg.hybrid.use_detections else np.zeros((0, 2)),
-            cfg.hybrid.detection_radius,
-            cfg.hybrid.marker_lifetime,
-            goal=(float(self.goal[0]), float(self.goal[1])),
+            snap["track_positions"] if self.config.hybrid.use_detections else np.zeros((0, 2)),
+            (float(self.goal[0]), float(self.goal[1])),
         )
-        self._marker_pub.publish(markers)
 
     # ------------------------------------------------------------------ reset
-    def _hold(self, duration: float, command: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
-        end = time.monotonic() + duration
-        period = 1.0 / self.config.safety.rate_hz
-        while True:
-            self._send(*command)
-            remaining = end - time.monotonic()
-            if remaining <= 0:
-                return
-            time.sleep(min(period, remaining))
-
-    def wait_ready(self, timeout: float | None = None) -> dict[str, Any]:
-        """Hold the robot still until every required input is fresh and the gate reports it would move.
-
-        :param timeout: seconds (default ``episode.reset_timeout``)
-        :return: the input snapshot
-        :raises RuntimeError: naming what is missing when ``timeout`` passes
-        """
-        timeout = self.config.episode.reset_timeout if timeout is None else timeout
-        deadline = time.monotonic() + timeout
-        while True:
-            self._check_safety_process()
-            self._hold(1.0 / self.config.safety.rate_hz)
-            now = time.monotonic()
-            snap = self._snapshot(now)
-            stale = self._stale(snap)
-            gate_ok = snap["safety"].get("reason") == "ok" and snap["safety_age"] < 1.0
-            if not stale and snap["pose"] is not None and gate_ok:
-                return snap
-            if now > deadline:
-                missing = [f"stale inputs {stale}" if stale else "", "" if snap["pose"] is not None else "no pose yet"]
-                missing.append("" if gate_ok else f"safety gate: {snap['safety'].get('reason', 'no status')}")
-                reasons = "; ".join(m for m in missing if m)
-                raise RuntimeError(f"robot not ready after {timeout:.1f} s: {reasons}")
-
-    def _check_safety_process(self) -> None:
-        if self._safety_process is not None and self._safety_process.poll() is not None:
-            raise RuntimeError(f"the safety gate process exited (code {self._safety_process.returncode})")
-
-    def _drive_to(self, target: np.ndarray, deadline: float) -> None:
-        """Drive slowly (``reset_speed``) to ``target``, pausing while a person is within ``reset_pause_distance``."""
-        ep = self.config.episode
-        period = 1.0 / self.config.safety.rate_hz
-        while True:
-            snap = self._snapshot(time.monotonic())
-            self._update_robot(snap)
-            offset = target - self._robot_pos
-            distance = float(np.hypot(*offset))
-            if distance < 0.5 * ep.start_tolerance:
-                return
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"reset: could not return to the start {target.tolist()} (still {distance:.2f} m away)")
-            _, positions, _, _ = self._pedestrians(snap)
-            near = len(positions) and float(np.min(np.hypot(*(positions - self._robot_pos).T))) < ep.reset_pause_distance
-            if near:
-                self._send(0.0, 0.0, 0.0)
-            else:
-                speed = min(ep.reset_speed, distance)
-                vx, vy = (offset / distance * speed) @ rotation(self._robot_yaw)
-                self._send(float(vx), float(vy), 0.0)
-            time.sleep(period)
-
-    def _turn_to(self, heading: float, deadline: float) -> None:
-        ep = self.config.episode
-        period = 1.0 / self.config.safety.rate_hz
-        max_w = self.config.safety.max_angular
-        while True:
-            snap = self._snapshot(time.monotonic())
-            self._update_robot(snap)
-            error = wrap_angle(heading - self._robot_yaw)
-            if abs(error) < ep.heading_tolerance:
-                return
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"reset: could not turn to face the goal (heading error {error:.2f} rad)")
-            self._send(0.0, 0.0, float(np.clip(2.0 * error, -max_w, max_w)))
-            time.sleep(period)
-
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -630,32 +403,13 @@ class RosCrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         """Stop the robot (zero requested and, from the gate, published), stop the gate, release ROS."""
         if getattr(self, "_closed", True):
             return
-        try:
-            if hasattr(self, "node"):
-                self._send(0.0, 0.0, 0.0)
-        except Exception:
-            pass
-        if self._safety_node is not None:
-            self._safety_node.close()
+        bridge = getattr(self, "bridge", None)
+        if bridge is not None:
+            with contextlib.suppress(Exception):
+                bridge.send(0.0, 0.0, 0.0)
         self._closed = True
-        if self._safety_process is not None and self._safety_process.poll() is None:
-            self._safety_process.send_signal(signal.SIGTERM)
-            try:
-                self._safety_process.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                self._safety_process.kill()
-                self._safety_process.wait()
-        thread = getattr(self, "_spin_thread", None)
-        if thread is not None:
-            thread.join(timeout=2.0)
-        try:
-            if getattr(self, "_executor", None) is not None:
-                self._executor.shutdown(timeout_sec=1.0)
-                self._executor = None  # destroyed now, while the context is still up
-            if hasattr(self, "node"):
-                self.node.destroy_node()
-        finally:
-            self._rclpy.try_shutdown(context=self.context)
+        if bridge is not None:
+            bridge.close()
 
     def __del__(self) -> None:
         with contextlib.suppress(Exception):

@@ -24,10 +24,8 @@ parent-death signal set, so a killed learner also stops the robot at once) or in
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
-import signal
 import sys
 import threading
 import time
@@ -36,7 +34,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from sb3_irrl.common.process import set_parent_death_signal
-from sb3_irrl.robot.config import RobotConfig, SafetyConfig, load_config
+from sb3_irrl.robot.config import RobotConfig, SafetyConfig
 
 __all__ = ["GateOutput", "SafetyGate", "SafetyNode", "main", "set_parent_death_signal"]
 
@@ -274,11 +272,11 @@ class SafetyNode:
                     time.sleep(0.01)
             self.last_output = GateOutput(0.0, 0.0, 0.0, False, reason)
 
-    def close(self) -> None:
-        """Stop (zero published), then release the ROS entities."""
+    def close(self, reason: str = "closed") -> None:
+        """Stop (zero published, ``reason`` latched), then release the ROS entities."""
         if self._closed:
             return
-        self.stop("closed")
+        self.stop(reason)
         with self._publish_lock:
             self._closed = True
         try:
@@ -291,56 +289,10 @@ class SafetyNode:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the gate as a process until SIGINT/SIGTERM (``python -m sb3_irrl.robot.safety``)."""
-    parser = argparse.ArgumentParser(description="sb3_irrl safety gate: learner requests -> /cmd_vel")
-    parser.add_argument("--config", default=None, help="robot configuration file (YAML/JSON); defaults if omitted")
-    parser.add_argument("--config-json", default=None, help="the configuration as a JSON string (overrides --config)")
-    parser.add_argument("--parent-death", action="store_true", help="stop when the parent process dies")
-    args = parser.parse_args(argv)
-    if args.parent_death:
-        set_parent_death_signal(signal.SIGTERM)
-    if args.config_json:
-        from sb3_irrl.robot.config import config_from_dict
+    from sb3_irrl.robot.node_process import node_parser, run_node
 
-        config = config_from_dict(json.loads(args.config_json))
-    else:
-        config = load_config(args.config)
-
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    # The handler only appends to a list: a threading.Event.set() there deadlocks when a second signal lands while
-    # the first handler holds the Event's lock (seen: SIGTERM and the parent-death SIGTERM together).
-    received: list[int] = []
-
-    def on_signal(signum: int, _frame: Any) -> None:
-        received.append(signum)
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    node = None
-    safety = None
-    executor = None
-    try:
-        safety = SafetyNode(config)
-        node = safety.node
-        executor = rclpy.executors.SingleThreadedExecutor()
-        executor.add_node(node)
-        print("safety gate ready", flush=True)
-        while not received:
-            executor.spin_once(timeout_sec=0.02)
-        safety.stop(f"signal {received[0]}" if received else "stopped")
-    except BaseException:
-        if safety is not None:
-            safety.stop("exception")
-        raise
-    finally:
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)  # while the context is up (else its __del__ complains at exit)
-        if safety is not None:
-            safety.close()
-        rclpy.try_shutdown()
-    return 0
+    args = node_parser("sb3_irrl safety gate: learner requests -> /cmd_vel").parse_args(argv)
+    return run_node(args, SafetyNode, "safety gate ready")
 
 
 if __name__ == "__main__":

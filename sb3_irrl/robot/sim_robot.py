@@ -16,10 +16,9 @@ command as ``wall_time vx vy wz``, for latency measurements).
 
 from __future__ import annotations
 
-import argparse
+import contextlib
 import json
 import math
-import signal
 import sys
 import threading
 import time
@@ -29,7 +28,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from sb3_irrl.envs.task import CrowdNavTask
-from sb3_irrl.robot.config import RobotConfig, load_config
+from sb3_irrl.robot.config import RobotConfig
 from sb3_irrl.robot.hybrid import ShuttleFrame, VirtualCrowd, rotation
 
 __all__ = ["MecanumBase", "SimRobotNode", "main"]
@@ -248,6 +247,12 @@ class SimRobotNode:
 
         return Pose()
 
+    def close(self, reason: str = "closed") -> None:
+        """Release the node (once; ``reason`` is only for the caller's log)."""
+        if not getattr(self, "_node_released", False):
+            self._node_released = True
+            self.node.destroy_node()
+
     def state(self) -> dict[str, Any]:
         """Robot state and the last command (for tests and logs)."""
         with self._lock:
@@ -256,51 +261,15 @@ class SimRobotNode:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the simulated robot until SIGINT/SIGTERM."""
-    parser = argparse.ArgumentParser(
-        description="sb3_irrl simulated robot (Mecanum base, emcl-style pose, DR-SPAAM-style detections)"
-    )
-    parser.add_argument("--config", default=None, help="robot configuration file (YAML/JSON)")
-    parser.add_argument("--config-json", default=None, help="the configuration as a JSON string (overrides --config)")
+    """Run the simulated robot until SIGINT/SIGTERM (``python -m sb3_irrl.robot.sim_robot``)."""
+    from sb3_irrl.robot.node_process import node_parser, run_node
+
+    parser = node_parser("sb3_irrl simulated robot (Mecanum base, emcl-style pose, DR-SPAAM-style detections)")
     parser.add_argument("--command-log", default=None, help="append every received command as 'wall_time vx vy wz'")
-    parser.add_argument("--parent-death", action="store_true", help="exit when the parent process dies")
     args = parser.parse_args(argv)
-    if args.parent_death:
-        from sb3_irrl.common.process import set_parent_death_signal
-
-        set_parent_death_signal(signal.SIGTERM)
-    if args.config_json:
-        from sb3_irrl.robot.config import config_from_dict
-
-        config = config_from_dict(json.loads(args.config_json))
-    else:
-        config = load_config(args.config)
-
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    # a list, not a threading.Event: a second signal inside Event.set() would deadlock on the Event's own lock
-    received: list[int] = []
-    signal.signal(signal.SIGINT, lambda signum, _frame: received.append(signum))
-    signal.signal(signal.SIGTERM, lambda signum, _frame: received.append(signum))
-    log = open(args.command_log, "a", encoding="utf-8") if args.command_log else None  # noqa: SIM115
-    executor = None
-    try:
-        robot = SimRobotNode(config, command_log=log)
-        executor = rclpy.executors.SingleThreadedExecutor()
-        executor.add_node(robot.node)
-        print("sim robot ready", flush=True)
-        while not received:
-            executor.spin_once(timeout_sec=0.02)
-        robot.node.destroy_node()
-    finally:
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)  # while the context is up (else its __del__ complains at exit)
-        if log is not None:
-            log.close()
-        rclpy.try_shutdown()
-    return 0
+    with contextlib.ExitStack() as stack:
+        log = stack.enter_context(open(args.command_log, "a", encoding="utf-8")) if args.command_log else None
+        return run_node(args, lambda config: SimRobotNode(config, command_log=log), "sim robot ready")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,269 @@
+"""The ROS 2 side of :class:`~sb3_irrl.robot.ros_env.RosCrowdNavEnv`: its node and executor thread.
+
+:class:`RosBridge` owns an rclpy context, the environment's node, a single-threaded executor spinning in a daemon
+thread, the input subscriptions (pose, odometry, detections, goal, the gate's status), the velocity requests to the
+safety gate (a publisher, or the in-process gate node), the gate's process and the RViz2 markers. Everything the
+callbacks write is behind :attr:`RosBridge.inputs` ``.lock``; :meth:`RosBridge.snapshot` copies it.
+
+Needs rclpy (``pip install "sb3_irrl[robot]"``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import threading
+import time
+from typing import Any
+
+import numpy as np
+
+from sb3_irrl.robot.config import RobotConfig
+from sb3_irrl.robot.hybrid import DetectionTracker, laser_to_map
+
+__all__ = ["Inputs", "RosBridge"]
+
+
+class Inputs:
+    """Latest input messages with their receipt times (filled by the executor thread)."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.pose: tuple[float, float, float] | None = None
+        self.pose_time = -math.inf
+        self.twist: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.odom_time = -math.inf
+        self.detections_time = -math.inf
+        self.goal: tuple[float, float] | None = None
+        self.goal_time = -math.inf
+        self.safety: dict[str, Any] = {}
+        self.safety_time = -math.inf
+
+
+class RosBridge:
+    """The environment's node, executor thread, subscriptions, requests to the gate and markers.
+
+    :param config: the robot configuration
+    :param tracker: the tracker the detections callback feeds (map frame)
+    """
+
+    def __init__(self, config: RobotConfig, tracker: DetectionTracker) -> None:
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        self.config = config
+        self.tracker = tracker
+        self.inputs = Inputs()
+        self.closed = False
+        self.callback_errors = 0
+        self.safety_process: subprocess.Popen[bytes] | None = None
+        self._safety_node: Any = None
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            self._setup_node()
+        except BaseException:
+            self.close()
+            raise
+
+    def _setup_node(self) -> None:
+        from geometry_msgs.msg import PoseArray, PoseStamped, PoseWithCovarianceStamped, TwistStamped
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from std_msgs.msg import String
+        from visualization_msgs.msg import MarkerArray
+
+        from sb3_irrl.robot import ros_io
+
+        cfg = self.config
+        t = cfg.topics
+        self._ros_io = ros_io
+        self.node = self._rclpy.create_node(f"{cfg.node_name}_env", context=self.context, start_parameter_services=False)
+        node = self.node
+        node.create_subscription(PoseWithCovarianceStamped, t.pose.name, self._on_pose, ros_io.qos(t.pose))
+        node.create_subscription(Odometry, t.odom.name, self._on_odom, ros_io.qos(t.odom))
+        node.create_subscription(PoseArray, t.detections.name, self._on_detections, ros_io.qos(t.detections))
+        node.create_subscription(PoseStamped, t.goal.name, self._on_goal, ros_io.qos(t.goal))
+        node.create_subscription(String, t.safety_status.name, self._on_safety, ros_io.qos(t.safety_status))
+        self._marker_pub = node.create_publisher(MarkerArray, t.markers.name, ros_io.qos(t.markers))
+        self._TwistStamped = TwistStamped
+        self._executor: Any = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(node)
+        if cfg.safety.spawn_process:
+            self._request_pub = node.create_publisher(TwistStamped, t.cmd_request.name, ros_io.qos(t.cmd_request))
+        else:
+            from sb3_irrl.robot.safety import SafetyNode
+
+            safety_node = self._rclpy.create_node(
+                f"{cfg.node_name}_safety", context=self.context, start_parameter_services=False
+            )
+            self._safety_node = SafetyNode(cfg, node=safety_node)
+            self._executor.add_node(safety_node)
+        self._spin_thread = threading.Thread(target=self._spin, name="irrl-ros-executor", daemon=True)
+        self._spin_thread.start()
+
+    def _spin(self) -> None:
+        while not self.closed and self.context.ok():
+            try:
+                self._executor.spin_once(timeout_sec=0.05)
+            except Exception as error:
+                if self.closed or not self.context.ok():  # shutdown races: the context went away
+                    break
+                # a failing callback must not leave the environment blind: report it and go on
+                self.callback_errors += 1
+                self.node.get_logger().error(f"callback failed: {error!r}")
+
+    def start_safety_process(self, ready_timeout: float) -> None:
+        """Start the safety gate in its own process and wait (``ready_timeout`` s, 0 = not) for its first status."""
+        from sb3_irrl.robot.launch import module_command
+
+        cmd = module_command("sb3_irrl.robot.safety", ["--config-json", json.dumps(self.config.to_dict()), "--parent-death"])
+        self.safety_process = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
+        if ready_timeout <= 0:
+            return
+        deadline = time.monotonic() + ready_timeout
+        while time.monotonic() < deadline:
+            if self.safety_process.poll() is not None:
+                raise RuntimeError(f"the safety gate process exited with code {self.safety_process.returncode}")
+            with self.inputs.lock:
+                if self.inputs.safety_time > -math.inf:
+                    return
+            time.sleep(0.05)
+        raise RuntimeError(
+            f"the safety gate sent no status on {self.config.topics.safety_status.name} within {ready_timeout} s"
+        )
+
+    # ------------------------------------------------------------------ callbacks (executor thread)
+    def _on_pose(self, msg: Any) -> None:
+        pose = self._ros_io.pose2d_from_msg(msg.pose.pose)
+        with self.inputs.lock:
+            self.inputs.pose = pose
+            self.inputs.pose_time = time.monotonic()
+
+    def _on_odom(self, msg: Any) -> None:
+        twist = msg.twist.twist
+        with self.inputs.lock:
+            self.inputs.twist = (float(twist.linear.x), float(twist.linear.y), float(twist.angular.z))
+            self.inputs.odom_time = time.monotonic()
+
+    def _on_detections(self, msg: Any) -> None:
+        now = time.monotonic()
+        points = self._ros_io.poses_from_pose_array(msg)
+        cfg = self.config
+        with self.inputs.lock:
+            self.inputs.detections_time = now
+            pose = self.inputs.pose
+            if msg.header.frame_id != cfg.frames.map:
+                if pose is None:
+                    return
+                offset = cfg.frames.laser_offset
+                points = laser_to_map(points, pose, (offset[0], offset[1], offset[2]))
+            roi = cfg.hybrid.roi
+            if roi is not None and len(points):
+                inside = (
+                    (points[:, 0] >= roi[0]) & (points[:, 0] <= roi[1]) & (points[:, 1] >= roi[2]) & (points[:, 1] <= roi[3])
+                )
+                points = points[inside]
+            self.tracker.update(points, now)
+
+    def _on_goal(self, msg: Any) -> None:
+        with self.inputs.lock:
+            self.inputs.goal = (float(msg.pose.position.x), float(msg.pose.position.y))
+            self.inputs.goal_time = time.monotonic()
+
+    def _on_safety(self, msg: Any) -> None:
+        try:
+            status = json.loads(msg.data)
+        except ValueError:
+            return
+        with self.inputs.lock:
+            self.inputs.safety = status
+            self.inputs.safety_time = time.monotonic()
+
+    # ------------------------------------------------------------------ commands
+    def send(self, vx: float, vy: float, wz: float = 0.0) -> None:
+        """A velocity request to the gate (body frame)."""
+        if self.closed:
+            return
+        if self._safety_node is not None:
+            self._safety_node.request(vx, vy, wz)
+            return
+        msg = self._TwistStamped()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.frame_id = self.config.frames.base
+        msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z = float(vx), float(vy), float(wz)
+        self._request_pub.publish(msg)
+
+    def snapshot(self, now: float) -> dict[str, Any]:
+        """A copy of the latest inputs, their ages at ``now`` and the tracks."""
+        inp = self.inputs
+        with inp.lock:
+            ids, positions, velocities = self.tracker.current(now)
+            return {
+                "pose": inp.pose,
+                "twist": inp.twist,
+                "ages": {"pose": now - inp.pose_time, "odom": now - inp.odom_time, "detections": now - inp.detections_time},
+                "goal": inp.goal,
+                "safety": dict(inp.safety),
+                "safety_age": now - inp.safety_time,
+                "track_ids": list(ids),
+                "track_positions": positions.copy(),
+                "track_velocities": velocities.copy(),
+            }
+
+    def check_safety_process(self) -> None:
+        """Raise if the gate's process has exited."""
+        if self.safety_process is not None and self.safety_process.poll() is not None:
+            raise RuntimeError(f"the safety gate process exited (code {self.safety_process.returncode})")
+
+    def publish_markers(
+        self,
+        robot: tuple[float, float, float] | None,
+        robot_radius: float,
+        virtual: np.ndarray,
+        virtual_radii: list[float],
+        detected: np.ndarray,
+        goal: tuple[float, float],
+    ) -> None:
+        """The RViz2 markers of the scene (see :func:`sb3_irrl.robot.ros_io.make_markers`)."""
+        cfg = self.config
+        markers = self._ros_io.make_markers(
+            self.node,
+            cfg.frames.map,
+            robot,
+            robot_radius,
+            virtual,
+            virtual_radii,
+            detected,
+            cfg.hybrid.detection_radius,
+            cfg.hybrid.marker_lifetime,
+            goal=goal,
+        )
+        self._marker_pub.publish(markers)
+
+    def close(self) -> None:
+        """Stop the gate (its process or node), the executor thread and the node; shut the context down."""
+        if self._safety_node is not None:
+            self._safety_node.close()
+        self.closed = True
+        if self.safety_process is not None and self.safety_process.poll() is None:
+            self.safety_process.send_signal(signal.SIGTERM)
+            try:
+                self.safety_process.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                self.safety_process.kill()
+                self.safety_process.wait()
+        thread = getattr(self, "_spin_thread", None)
+        if thread is not None:
+            thread.join(timeout=2.0)
+        try:
+            if getattr(self, "_executor", None) is not None:
+                self._executor.shutdown(timeout_sec=1.0)
+                self._executor = None  # destroyed now, while the context is still up
+            if hasattr(self, "node"):
+                self.node.destroy_node()
+        finally:
+            self._rclpy.try_shutdown(context=self.context)
