@@ -2,7 +2,7 @@
 # on the residual circle crossing, 5 pedestrians:  sb3-irrl-zoo train --algo ppo --env sb3_irrl/CircleCrossingSFM-v0
 # The env id sets the pedestrian model; the robot learns a residual (|r_i| <= 0.3) on the SFM base controller,
 # the same residual framework as IRRL.
-# SB3 defaults (n_steps 2048, batch 64, 10 epochs, learning rate 3e-4, clip 0.2). 'ppo' is sb3_irrl.zoo.ZooPPO:
+# SB3 defaults (n_steps 2048, batch 64, 10 epochs, learning rate 3e-4, clip 0.2). 'ppo' is sb3_irrl.algorithms.stock.ZooPPO:
 # stock PPO + the 'GNNPolicy' alias (sb3_irrl.zoo.GNNActorCriticPolicy: zero Gaussian mean at start, GATv2
 # extractor shared by actor and critic); the zip loads with stable_baselines3.PPO.load.
 # Budget: 6e4 steps for every method (the same as IRRL), about 2% of the paper's 100,000 training episodes.

@@ -3,7 +3,7 @@
 # The env id sets the pedestrian model; the robot learns a residual (|r_i| <= 0.3) on the SFM base controller,
 # the same residual framework as IRRL.
 # SB3 defaults (buffer 1e6, batch 256, learning_starts 100, learning rate 3e-4, ent_coef auto). sb3-irrl-zoo registers
-# 'sac' as sb3_irrl.zoo.ZooSAC: stock SAC + the 'GNNPolicy' alias (residual-start SAC policy with the GATv2
+# 'sac' as sb3_irrl.algorithms.stock.ZooSAC: stock SAC + the 'GNNPolicy' alias (residual-start SAC policy with the GATv2
 # extractor); the saved zip loads with stable_baselines3.SAC.load.
 # Budget: 6e4 steps for every method (the same as IRRL), about 2% of the paper's 100,000 training episodes.
 

@@ -4,7 +4,7 @@
 # the same residual framework as IRRL.
 # SB3 defaults (buffer 1e6, batch 256, learning_starts 100, learning rate 1e-3) plus Gaussian exploration noise
 # 0.1 in the normalised action space (SB3's TD3 has none by default; the same as TD3_1's). 'td3' is
-# sb3_irrl.zoo.ZooTD3: stock TD3 + the 'GNNPolicy' alias; the zip loads with stable_baselines3.TD3.load.
+# sb3_irrl.algorithms.stock.ZooTD3: stock TD3 + the 'GNNPolicy' alias; the zip loads with stable_baselines3.TD3.load.
 # Budget: 6e4 steps for every method (the same as IRRL), about 2% of the paper's 100,000 training episodes.
 
 sb3_irrl/CircleCrossingSFM-v0:

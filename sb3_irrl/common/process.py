@@ -1,4 +1,4 @@
-"""Process helpers shared by the robot's gate and sim-robot processes and the experiment grid's workers.
+"""Process set-up shared by the robot's gate and sim-robot processes and the experiment grid's workers.
 
 Imports only the standard library: the safety gate loads it without importing torch.
 """

@@ -171,7 +171,7 @@ class RunSpec:
         return cls(**dict(data))
 
 
-# --------------------------------------------------------------------------------------------------- JSON helpers
+# --------------------------------------------------------------------------------------------------- JSON files
 def _jsonable(value: Any) -> Any:
     """Plain JSON data: non-finite floats -> None, numpy scalars -> Python, other objects -> their repr."""
     if isinstance(value, Mapping):

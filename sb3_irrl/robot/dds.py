@@ -111,7 +111,7 @@ def bring_loopback_up() -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``exec [--domain N] -- CMD ...`` (inside ``unshare -n``) or ``profile [--domain N]`` (print the XML)."""
-    parser = argparse.ArgumentParser(description="loopback-only DDS helpers")
+    parser = argparse.ArgumentParser(description="loopback-only DDS set-up")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("exec", help="inside a fresh network namespace: lo up, check, loopback DDS, exec CMD")
     run.add_argument("--domain", type=int, default=None)

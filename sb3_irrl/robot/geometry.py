@@ -1,4 +1,4 @@
-"""Planar geometry helpers (numpy only; imported by the light-weight safety gate too)."""
+"""Planar geometry (numpy only; imported by the light-weight safety gate too)."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 ``Adam.step()`` walks its parameters in Python every call (grad checks, state look-ups, grouping by device)
 before launching the fused kernel; with a batch of one that bookkeeping costs more than the arithmetic. This
-helper keeps the optimizer (and so its ``state_dict``, saved by SB3) as the single source of truth, caches the
+class keeps the optimizer (and so its ``state_dict``, saved by SB3) as the single source of truth, caches the
 lists of its state tensors, and calls the same fused kernel with the same arguments as ``Adam.step()`` does.
 The result is bit-identical to ``Adam(fused=True).step()`` (pinned by a test, since ``torch._fused_adam_`` is a
 private op). When the optimizer is anything else (another class, several parameter groups, amsgrad, ...),
