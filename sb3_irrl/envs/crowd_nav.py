@@ -71,33 +71,10 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     gives validation case k with seed k); ``options={"humans": array (n, 4) of [px, py, gx, gy]}`` starts from
     given pedestrians (world frame). Other resets sample from the environment's own seeded generator.
 
-    The settings are those of :class:`~sb3_irrl.envs.task.CrowdNavTask` (held as :attr:`task`;
-    :meth:`from_task` builds the environment of a task).
+    Every parameter but ``render_mode`` is a setting of the task, :class:`~sb3_irrl.envs.task.CrowdNavTask`, and
+    documented there (``human_policy``: ``"sfm"``, the default, or ``"orca"``); the environment holds its task as
+    :attr:`task`, and :meth:`from_task` builds the environment of a task.
 
-    :param human_policy: ``"sfm"`` (Helbing & Molnar social force, the default) or ``"orca"`` (RVO2)
-    :param n_humans: number of pedestrians
-    :param max_humans: padding size of the observation (default: ``n_humans``)
-    :param robot_visible: pedestrians react to the robot (cooperative, the paper's setting) if True
-    :param randomize_attributes: sample each pedestrian's v_pref U(0.5, 1.5) and radius U(0.3, 0.5)
-    :param scenario: ``"circle_crossing"`` or ``"square_crossing"``
-    :param time_step: control period, s
-    :param time_limit: episode time limit, s (CrowdNav ends at ``global_time >= time_limit - 1``)
-    :param timeout_terminates: report a time-out as ``terminated`` (CrowdNav's own ``done``, which its trainers
-        do not bootstrap past: a robot that stalls is worth 0) instead of ``truncated`` (the default: the time
-        limit is not part of the task, so value learning bootstraps through it)
-    :param circle_radius: circle radius, m
-    :param square_width: square side for square crossing, m
-    :param robot_radius: m
-    :param robot_v_pref: robot preferred (and maximum) speed, m/s
-    :param human_radius: m
-    :param human_v_pref: m/s
-    :param discomfort_dist: m
-    :param discomfort_penalty_factor: CrowdNav's factor (0.5)
-    :param success_reward: reward for reaching the goal
-    :param collision_penalty: reward for a collision
-    :param robot_heading: the robot's fixed heading in the world frame, radians
-    :param human_model_kwargs: extra arguments of the pedestrian model (:class:`ORCACrowd` or
-        :class:`SocialForceCrowd`)
     :param render_mode: ``"rgb_array"`` or None
     """
 

@@ -129,7 +129,9 @@ class CrowdNavTask:
     :param scenario: ``"circle_crossing"`` or ``"square_crossing"``
     :param time_step: control period, s
     :param time_limit: episode time limit, s (CrowdNav ends at ``global_time >= time_limit - 1``)
-    :param timeout_terminates: report a time-out as ``terminated`` instead of ``truncated``
+    :param timeout_terminates: report a time-out as ``terminated`` (CrowdNav's own ``done``, which its trainers
+        do not bootstrap past: a robot that stalls is worth 0) instead of ``truncated`` (the default: the time
+        limit is not part of the task, so value learning bootstraps through it)
     :param circle_radius: circle radius, m
     :param square_width: square side for square crossing, m
     :param robot_radius: m
