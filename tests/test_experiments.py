@@ -19,7 +19,8 @@ from sb3_irrl.cli import main
 from sb3_irrl.experiments.grid import grid_specs, run_grid
 from sb3_irrl.experiments.methods import METHODS
 from sb3_irrl.experiments.report import PAPER_TABLE_I, load_runs
-from sb3_irrl.experiments.runner import RunSpec, _load_buffer, _save_buffer, run_experiment, run_status
+from sb3_irrl.experiments.run_files import load_buffer, save_buffer
+from sb3_irrl.experiments.runner import RunSpec, run_experiment, run_status
 
 th.set_num_threads(1)
 
@@ -74,7 +75,7 @@ def test_grid_specs_order_and_validation(tmp_path: Path) -> None:
     assert all(run_status(s) == "new" for s in specs)
     with pytest.raises(ValueError, match="unknown method"):
         grid_specs(["dqn"], ["sfm"], [0])
-    with pytest.raises(ValueError, match="human_policy must be one of"):
+    with pytest.raises(ValueError, match="unknown human_policy"):
         RunSpec(method="irrl", human_policy="crowd")
     with pytest.raises(ValueError, match="called 'human_policy'"):
         RunSpec(method="irrl", pedestrians="sfm")
@@ -106,10 +107,10 @@ def test_replay_buffer_checkpoint_keeps_the_filled_part(tmp_path: Path) -> None:
         nxt = {k: rng.normal(size=(1, *s.shape)).astype(np.float32) for k, s in obs_space.spaces.items()}
         buffer.add(obs, nxt, rng.normal(size=(1, 2)), rng.normal(size=1), np.array([False]), [{}])
     path = str(tmp_path / "buffer.npz")
-    _save_buffer(buffer, path)
+    save_buffer(buffer, path)
     assert os.path.getsize(path) < 10_000  # the 7 filled rows, not the 100 allocated
     restored = DictReplayBuffer(100, obs_space, spaces.Box(-1, 1, (2,)), device="cpu")
-    _load_buffer(restored, path)
+    load_buffer(restored, path)
     assert restored.pos == 7 and not restored.full
     for key in obs_space.spaces:
         np.testing.assert_array_equal(restored.observations[key], buffer.observations[key])

@@ -135,7 +135,7 @@ def test_the_pedestrian_model_has_one_name() -> None:
     ):
         with pytest.raises(ValueError, match="'human_policy'"):
             build()
-    with pytest.raises(ValueError, match="human_policy must be one of"):
+    with pytest.raises(ValueError, match="unknown human_policy"):
         CrowdNavEnv(human_policy="cooperative")  # type: ignore[arg-type]
 
 

@@ -65,7 +65,7 @@ def check_human_policy(value: object) -> HumanPolicy:
     :raises ValueError: for any other value
     """
     if value not in HUMAN_POLICIES:
-        raise ValueError(f"human_policy must be one of {', '.join(map(repr, HUMAN_POLICIES))}, got {value!r}")
+        raise ValueError(f"unknown human_policy {value!r}: use one of {', '.join(map(repr, HUMAN_POLICIES))}")
     return value  # type: ignore[return-value]
 
 

@@ -24,310 +24,46 @@ from a step budget, which an episode budget does not have.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import shutil
 import sys
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sb3_irrl.envs.task import DEFAULT_HUMAN_POLICY, refuse_old_names
-from sb3_irrl.experiments.methods import (
-    METHODS,
-    Method,
-    build_envs,
-    build_model,
-    check_human_policy,
-    check_method,
-    hyperparams,
-    normalize_stats_path,
+from sb3_irrl.experiments.methods import build_envs, build_model, hyperparams, normalize_stats_path
+from sb3_irrl.experiments.run_files import (
+    clear_run,
+    copy_model_files,
+    episodes_compact,
+    has_big_buffer,
+    jsonable,
+    latest_checkpoint,
+    load_buffer,
+    metrics_dict,
+    read_json,
+    remove_checkpoints,
+    run_status,
+    save_buffer,
+    save_model,
+    save_normalize,
+    write_json,
 )
+from sb3_irrl.experiments.spec import RUN_FORMAT, RunInterrupted, RunSpec
 
 if TYPE_CHECKING:
     from sb3_irrl.experiments.hyperparams import ZooHyperparams
 
 __all__ = ["RUN_FORMAT", "RunInterrupted", "RunSpec", "clear_run", "read_json", "run_experiment", "run_status", "write_json"]
 
-#: ``format`` field of ``run.json``.
-RUN_FORMAT = "sb3_irrl.experiments/run-1"
-#: Number of CrowdNav cases per phase (validation and test seeds are ``k`` and ``1000 + k``).
-MAX_CASES = 1000
 # A step budget no run reaches: runs stop on their episode budget.
 _UNBOUNDED_STEPS = 10**15
 
 
-class RunInterrupted(KeyboardInterrupt):
-    """Training stopped before its episode budget (Ctrl-C); the last checkpoint lets the run resume."""
-
-
-@dataclass
-class RunSpec:
-    """What one run does (everything a worker needs; JSON-friendly).
-
-    :param method: a key of :data:`~sb3_irrl.experiments.methods.METHODS`
-    :param human_policy: ``"sfm"`` or ``"orca"``
-    :param seed: random seed
-    :param episodes: training episodes
-    :param eval_every: evaluate every this many training episodes
-    :param eval_episodes: test cases per curve point (cases ``0 .. eval_episodes - 1``)
-    :param final_episodes: test cases of the final evaluation
-    :param select_best: also evaluate on validation cases at every curve point and keep the best model
-        (highest validation success rate, then return)
-    :param val_episodes: validation cases per point (default ``eval_episodes``)
-    :param checkpoint_every: checkpoint every this many evaluations (and at the end of training)
-    :param config: zoo YAML file replacing the packaged ``zoo_configs/<algo>.yml``
-    :param hyperparams: constructor arguments replacing those of the config (``policy_kwargs`` merged)
-    :param wrapper_kwargs: residual-wrapper arguments replacing those of the config
-    :param out: output root (the run lives in :attr:`run_dir`)
-    :param tensorboard: write TensorBoard logs to ``<run_dir>/tb``
-    :param progress_bar: show a tqdm bar over the training episodes
-    :param verbose: 0 quiet, 1 one line per evaluation, 2 also SB3's own logs
-    :param torch_threads: ``torch.set_num_threads`` of the run
-    """
-
-    method: str
-    human_policy: str = DEFAULT_HUMAN_POLICY
-    seed: int = 0
-    episodes: int = 1000
-    eval_every: int = 100
-    eval_episodes: int = 100
-    final_episodes: int = 500
-    select_best: bool = False
-    val_episodes: int | None = None
-    checkpoint_every: int = 1
-    config: str | None = None
-    hyperparams: dict[str, Any] = field(default_factory=dict)
-    wrapper_kwargs: dict[str, Any] = field(default_factory=dict)
-    out: str = "results/experiments"
-    tensorboard: bool = False
-    progress_bar: bool = False
-    verbose: int = 1
-    torch_threads: int = 1
-
-    def __new__(cls, *args: Any, **kwargs: Any) -> RunSpec:
-        refuse_old_names(kwargs, "RunSpec")
-        return super().__new__(cls)
-
-    def __post_init__(self) -> None:
-        check_method(self.method)
-        check_human_policy(self.human_policy)
-        for name in ("episodes", "eval_every", "eval_episodes", "final_episodes", "checkpoint_every", "torch_threads"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
-        if self.val_episodes is not None and (not isinstance(self.val_episodes, int) or self.val_episodes <= 0):
-            raise ValueError(f"val_episodes must be a positive integer, got {self.val_episodes!r}")
-        for name in ("eval_episodes", "final_episodes", "val_episodes"):
-            value = getattr(self, name)
-            if value is not None and value > MAX_CASES:
-                raise ValueError(f"{name} = {value}: CrowdNav has {MAX_CASES} cases per phase")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
-            raise ValueError(f"seed must be an integer, got {self.seed!r}")
-        if not isinstance(self.hyperparams, dict) or not isinstance(self.wrapper_kwargs, dict):
-            raise ValueError("hyperparams and wrapper_kwargs must be dicts")
-
-    @property
-    def method_info(self) -> Method:
-        """The :class:`~sb3_irrl.experiments.methods.Method` of this run."""
-        return METHODS[self.method]
-
-    @property
-    def run_dir(self) -> str:
-        """``<out>/runs/<human_policy>/<method>/seed<seed>``."""
-        return os.path.join(self.out, "runs", self.human_policy, self.method, f"seed{self.seed}")
-
-    def budget(self) -> dict[str, Any]:
-        """The settings that define the result: a finished run or a checkpoint is reused only if they match."""
-        keys = ["method", "human_policy", "seed", "episodes", "eval_every", "eval_episodes", "final_episodes"]
-        keys += ["select_best", "val_episodes", "config", "hyperparams", "wrapper_kwargs"]
-        values = asdict(self)
-        budget = {key: values[key] for key in keys}
-        if not self.select_best:
-            budget["val_episodes"] = None
-        elif budget["val_episodes"] is None:
-            budget["val_episodes"] = self.eval_episodes
-        if self.method_info.algo is None:  # the base controller does not train: only its evaluation sizes matter
-            for key in ("episodes", "eval_every", "hyperparams", "wrapper_kwargs", "config"):
-                budget[key] = None
-        return _jsonable(budget)
-
-    def to_dict(self) -> dict[str, Any]:
-        """All fields as a JSON-friendly dict (:meth:`from_dict` reverses it)."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> RunSpec:
-        """A spec from :meth:`to_dict`'s output; unknown keys raise ``ValueError``."""
-        refuse_old_names(data, "RunSpec")
-        known = set(cls.__dataclass_fields__)
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown RunSpec fields {unknown}")
-        return cls(**dict(data))
-
-
-# --------------------------------------------------------------------------------------------------- JSON files
-def _jsonable(value: Any) -> Any:
-    """Plain JSON data: non-finite floats -> None, numpy scalars -> Python, other objects -> their repr."""
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    if value is None or isinstance(value, str):
-        return value
-    if isinstance(value, type):
-        return f"{value.__module__}.{value.__qualname__}"
-    return repr(value)
-
-
-def write_json(path: str, data: Any) -> None:
-    """Write ``data`` as JSON atomically (temporary file + rename); NaN/inf become ``null``."""
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w", encoding="utf-8") as file:
-        json.dump(_jsonable(data), file, indent=1, allow_nan=False)
-        file.write("\n")
-    os.replace(tmp, path)
-
-
-def read_json(path: str) -> Any:
-    """Read a JSON file written by :func:`write_json` (files of earlier versions: see :func:`_upgrade`)."""
-    with open(path, encoding="utf-8") as file:
-        return _upgrade(json.load(file))
-
-
-def _upgrade(data: Any) -> Any:
-    """Files written by earlier versions name the pedestrian model ``pedestrians``: read it as ``human_policy``."""
-    if isinstance(data, dict):
-        data = {("human_policy" if key == "pedestrians" else key): _upgrade(value) for key, value in data.items()}
-    return data
-
-
-def _metrics(result: Any) -> dict[str, Any]:
-    return dict(result.as_dict())
-
-
-def _episodes_compact(result: Any) -> list[dict[str, Any]]:
-    """Per-episode outcome, duration and return of a :class:`~sb3_irrl.evaluation.NavigationMetrics`."""
-    return [
-        {"case": r.case, "outcome": r.outcome, "time": r.time, "return": r.discounted_return, "min_dist": r.min_dist}
-        for r in result.episodes
-    ]
-
-
-# ---------------------------------------------------------------------------------------------------- run status
-def run_status(spec: RunSpec) -> str:
-    """``"done"`` (``run.json`` with the same budget), ``"resume"`` (a checkpoint), ``"new"``, or ``"conflict"`` (a
-    finished run or a checkpoint made with other settings: remove it or choose another ``out``)."""
-    path = os.path.join(spec.run_dir, "run.json")
-    if os.path.isfile(path):
-        try:
-            record = read_json(path)
-        except (OSError, ValueError):
-            return "new"
-        return "done" if record.get("config", {}).get("budget") == spec.budget() else "conflict"
-    checkpoint = _latest_checkpoint(spec.run_dir)
-    if checkpoint is not None:
-        try:
-            state = read_json(os.path.join(checkpoint, "state.json"))
-        except (OSError, ValueError):
-            return "new"
-        return "resume" if state.get("budget") == spec.budget() else "conflict"
-    return "new"
-
-
-def _latest_checkpoint(run_dir: str) -> str | None:
-    pointer = os.path.join(run_dir, "checkpoint.json")
-    if not os.path.isfile(pointer):
-        return None
-    try:
-        name = read_json(pointer)["dir"]
-    except (OSError, ValueError, KeyError):
-        return None
-    path = os.path.join(run_dir, name)
-    return path if os.path.isfile(os.path.join(path, "state.json")) else None
-
-
-def _remove_checkpoints(run_dir: str) -> None:
-    pointer = os.path.join(run_dir, "checkpoint.json")
-    if os.path.exists(pointer):
-        os.remove(pointer)
-    for name in os.listdir(run_dir):
-        if name.startswith("ckpt-"):
-            shutil.rmtree(os.path.join(run_dir, name), ignore_errors=True)
-
-
-# ------------------------------------------------------------------------------------------------ replay buffers
-_BUFFER_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
-
-
-def _save_buffer(buffer: Any, path: str) -> None:
-    """Save the filled part of an SB3 (Dict)ReplayBuffer (``save_replay_buffer`` would write all of it)."""
-    n = buffer.buffer_size if buffer.full else buffer.pos
-    arrays: dict[str, np.ndarray] = {}
-    for name in _BUFFER_FIELDS:
-        value = getattr(buffer, name, None)
-        if isinstance(value, dict):
-            for key, array in value.items():
-                arrays[f"{name}__{key}"] = array[:n]
-        elif isinstance(value, np.ndarray):
-            arrays[name] = value[:n]
-    np.savez(path, _pos=np.array(buffer.pos), _full=np.array(buffer.full), **arrays)  # type: ignore[arg-type]
-
-
-def _load_buffer(buffer: Any, path: str) -> None:
-    with np.load(path) as data:
-        for key in data.files:
-            if key.startswith("_"):
-                continue
-            name, _, sub = key.partition("__")
-            target = getattr(buffer, name)
-            array = target[sub] if sub else target
-            array[: len(data[key])] = data[key]
-        buffer.pos = int(data["_pos"])
-        buffer.full = bool(data["_full"])
-
-
-def _has_big_buffer(model: Any) -> bool:
-    buffer = getattr(model, "replay_buffer", None)
-    return buffer is not None and getattr(buffer, "buffer_size", 1) > 1
-
-
 # ------------------------------------------------------------------------------------------------------ training
-def _save_model(model: Any, path: str) -> None:
-    """``model.save`` without the episode-progress hook (an instance attribute SB3 would try to pickle)."""
-    hook = model.__dict__.pop("_update_current_progress_remaining", None)
-    try:
-        tmp = path[:-4] + f".tmp{os.getpid()}.zip"
-        model.save(tmp)
-        os.replace(tmp, path)
-    finally:
-        if hook is not None:
-            model._update_current_progress_remaining = hook
-
-
-def _save_normalize(vec_normalize: Any, model_path: str) -> None:
-    if vec_normalize is not None:
-        vec_normalize.save(normalize_stats_path(model_path))
-
-
-def _copy_model_files(source_zip: str, target_zip: str) -> None:
-    shutil.copyfile(source_zip, target_zip)
-    stats = normalize_stats_path(source_zip)
-    if os.path.isfile(stats):
-        shutil.copyfile(stats, normalize_stats_path(target_zip))
-
-
 class _Trainer:
     """The state of one training run (also what a checkpoint holds)."""
 
@@ -367,7 +103,7 @@ class _Trainer:
         spec = self.spec
         train_s = self.timing["train_s"] + self._training_time()
         training_mode = bool(self.model.policy.training)
-        metrics = _metrics(evaluate_navigation(self._eval_policy(), self.eval_env, n_episodes=spec.eval_episodes))
+        metrics = metrics_dict(evaluate_navigation(self._eval_policy(), self.eval_env, n_episodes=spec.eval_episodes))
         recent = self.outcomes
         entry: dict[str, Any] = {
             "episodes": self.episodes,
@@ -379,14 +115,14 @@ class _Trainer:
         self.outcomes = []
         if spec.select_best:
             n_val = spec.val_episodes or spec.eval_episodes
-            val = _metrics(evaluate_navigation(self._eval_policy(), self.eval_env, n_episodes=n_val, phase="val"))
+            val = metrics_dict(evaluate_navigation(self._eval_policy(), self.eval_env, n_episodes=n_val, phase="val"))
             entry["val"] = val
             key = (val["success_rate"], val["return"])
             if self.best is None or key > (self.best["val"]["success_rate"], self.best["val"]["return"]):
                 self.best = {"episodes": self.episodes, "steps": entry["steps"], "val": val}
                 path = os.path.join(spec.run_dir, "best_model.zip")
-                _save_model(self.model, path)
-                _save_normalize(self.vec_normalize, path)
+                save_model(self.model, path)
+                save_normalize(self.vec_normalize, path)
         self.curve.append(entry)
         self.n_evals += 1
         self._log_tensorboard(entry)
@@ -440,13 +176,13 @@ class _Trainer:
             shutil.rmtree(path)
         os.makedirs(path)
         model_path = os.path.join(path, "model.zip")
-        _save_model(self.model, model_path)
-        _save_normalize(self.vec_normalize, model_path)
-        if _has_big_buffer(self.model):
-            _save_buffer(self.model.replay_buffer, os.path.join(path, "replay_buffer.npz"))
+        save_model(self.model, model_path)
+        save_normalize(self.vec_normalize, model_path)
+        if has_big_buffer(self.model):
+            save_buffer(self.model.replay_buffer, os.path.join(path, "replay_buffer.npz"))
         best = os.path.join(run_dir, "best_model.zip")
         if self.best is not None and os.path.isfile(best):
-            _copy_model_files(best, os.path.join(path, "best_model.zip"))
+            copy_model_files(best, os.path.join(path, "best_model.zip"))
         self.timing["checkpoint_s"] += time.perf_counter() - start
         write_json(os.path.join(path, "state.json"), self._state())
         write_json(os.path.join(run_dir, "checkpoint.json"), {"dir": name})
@@ -474,11 +210,11 @@ class _Trainer:
         tensorboard_log = os.path.join(self.spec.run_dir, "tb") if self.spec.tensorboard else None
         self.model = algo_class.load(model_path, env=env, device="cpu", tensorboard_log=tensorboard_log)
         buffer = os.path.join(checkpoint, "replay_buffer.npz")
-        if os.path.isfile(buffer) and _has_big_buffer(self.model):
-            _load_buffer(self.model.replay_buffer, buffer)
+        if os.path.isfile(buffer) and has_big_buffer(self.model):
+            load_buffer(self.model.replay_buffer, buffer)
         best = os.path.join(checkpoint, "best_model.zip")
         if os.path.isfile(best):
-            _copy_model_files(best, os.path.join(self.spec.run_dir, "best_model.zip"))
+            copy_model_files(best, os.path.join(self.spec.run_dir, "best_model.zip"))
         self.episodes = int(state["episodes"])
         self.n_evals = int(state["n_evals"])
         self.curve = list(state["curve"])
@@ -545,7 +281,7 @@ class _Trainer:
 
         env: Any = DummyVecEnv([make_train_env])
         self.eval_env = build_envs(self.method, spec.human_policy, wrapper_overrides=spec.wrapper_kwargs, hp=hp)
-        checkpoint = _latest_checkpoint(spec.run_dir)
+        checkpoint = latest_checkpoint(spec.run_dir)
         if checkpoint is not None:
             self.restore(checkpoint, env)
             self.log(f"[{spec.method}/{spec.human_policy}/seed{spec.seed}] resumed at episode {self.episodes} ({checkpoint})")
@@ -659,13 +395,13 @@ def _run_base(spec: RunSpec, log: Callable[[str], None]) -> dict[str, Any]:
     reference = evaluate_navigation(policy, env, n_episodes=spec.eval_episodes)
     final = evaluate_navigation(policy, env, n_episodes=spec.final_episodes)
     record: dict[str, Any] = {
-        "curve_reference": _metrics(reference),
-        "final": _metrics(final),
-        "final_episodes": _episodes_compact(final),
+        "curve_reference": metrics_dict(reference),
+        "final": metrics_dict(final),
+        "final_episodes": episodes_compact(final),
     }
     if spec.select_best:
         val = evaluate_navigation(policy, env, n_episodes=spec.val_episodes or spec.eval_episodes, phase="val")
-        record["val_reference"] = _metrics(val)
+        record["val_reference"] = metrics_dict(val)
     elapsed = time.perf_counter() - start
     record["timing"] = {"final_eval_s": elapsed, "total_s": elapsed}
     log(
@@ -673,12 +409,6 @@ def _run_base(spec: RunSpec, log: Callable[[str], None]) -> dict[str, Any]:
         f"return {record['final']['return']:.3f} ({elapsed:.1f} s)"
     )
     return record
-
-
-def clear_run(spec: RunSpec) -> None:
-    """Delete everything a run wrote (its whole :attr:`RunSpec.run_dir`)."""
-    if os.path.isdir(spec.run_dir):
-        shutil.rmtree(spec.run_dir)
 
 
 def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, force: bool = False) -> dict[str, Any]:
@@ -724,7 +454,7 @@ def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, forc
     if spec.method_info.algo is None:
         record = {**header, **_run_base(spec, log)}
         write_json(os.path.join(spec.run_dir, "run.json"), record)
-        return dict(_jsonable(record))
+        return dict(jsonable(record))
 
     from sb3_irrl.evaluation import evaluate_navigation
 
@@ -738,15 +468,15 @@ def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, forc
     start = time.perf_counter()
     final = evaluate_navigation(trainer._eval_policy(), trainer.eval_env, n_episodes=spec.final_episodes)
     model_path = os.path.join(spec.run_dir, "model.zip")
-    _save_model(trainer.model, model_path)
-    _save_normalize(trainer.vec_normalize, model_path)
+    save_model(trainer.model, model_path)
+    save_normalize(trainer.vec_normalize, model_path)
     record = {
         **header,
         "episodes": trainer.episodes,
         "steps": int(trainer.model.num_timesteps),
         "curve": trainer.curve,
-        "final": _metrics(final),
-        "final_episodes": _episodes_compact(final),
+        "final": metrics_dict(final),
+        "final_episodes": episodes_compact(final),
         "model": "model.zip",
         "best": None,
     }
@@ -757,8 +487,8 @@ def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, forc
         best = evaluate_navigation(best_model, trainer.eval_env, n_episodes=spec.final_episodes)
         record["best"] = {
             **trainer.best,
-            "final": _metrics(best),
-            "final_episodes": _episodes_compact(best),
+            "final": metrics_dict(best),
+            "final_episodes": episodes_compact(best),
             "model": "best_model.zip",
         }
     final_eval_s = time.perf_counter() - start
@@ -771,13 +501,13 @@ def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, forc
     record["timing"] = timing
     write_json(os.path.join(spec.run_dir, "run.json"), record)
     trainer.write_progress("done")
-    _remove_checkpoints(spec.run_dir)
+    remove_checkpoints(spec.run_dir)
     log(
         f"[{spec.method}/{spec.human_policy}/seed{spec.seed}] done: {trainer.episodes} episodes, {record['steps']} steps, "
         f"{spec.final_episodes} test cases: success {record['final']['success_rate']:.3f} "
         f"return {record['final']['return']:.3f} ({timing['total_s']:.0f} s)"
     )
-    return dict(_jsonable(record))  # as in run.json
+    return dict(jsonable(record))  # as in run.json
 
 
 def main(argv: list[str] | None = None) -> int:
