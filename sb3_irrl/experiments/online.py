@@ -62,7 +62,6 @@ class OnlineSettings:
     :param eval_after: evaluation episodes after learning (None = ``eval_episodes``)
     :param base_policy: base controller name (``"sfm"``, ``"orca"``, ``"linear"`` or ``module:Class``)
     :param base_policy_kwargs: its arguments (``v_pref`` and ``time_step`` default to the environment's)
-    :param residual_scale: residual bound (None = the model's action bound)
     :param record_bags: write a rosbag2 bag per episode
     :param environment_label: first column of the table (e.g. ``"virtual pedestrians"``)
     :param seed: seed of the virtual crowds (episode ``k`` of a phase uses ``seed + offset + k``)
@@ -79,7 +78,6 @@ class OnlineSettings:
     eval_after: int | None = None
     base_policy: str = "sfm"
     base_policy_kwargs: dict[str, Any] = field(default_factory=dict)
-    residual_scale: float | None = None
     record_bags: bool = True
     environment_label: str = "virtual pedestrians"
     seed: int = 0
@@ -153,7 +151,7 @@ def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], 
         # the learner: the checkpoint (it knows how many episodes it learned) or the pre-trained model
         source = ckpt_path if os.path.exists(ckpt_path) else s.model
         probe = IRRL.load(source, device="cpu")
-        residual_scale = s.residual_scale if s.residual_scale is not None else float(probe.action_space.high[0])  # type: ignore[attr-defined]
+        residual_scale = float(probe.action_space.high[0])  # type: ignore[attr-defined]  # the model's bound
         base_kwargs = {"v_pref": env.v_pref, **s.base_policy_kwargs}  # the time step: the wrapper gives the env's
         wrapped = ResidualActionWrapper(env, s.base_policy, residual_scale=residual_scale, base_policy_kwargs=base_kwargs)
         if wrapped.observation_space != probe.observation_space:
@@ -281,7 +279,6 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--base-policy", default="sfm", help="base controller of the residual (sfm, orca, linear, module:Class)"
     )
-    parser.add_argument("--residual-scale", type=float, default=None, help="residual bound (default: the model's)")
     parser.add_argument("--label", default="virtual pedestrians", help="environment label of the table")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--no-bags", action="store_true", help="do not record rosbag2 bags")
@@ -299,7 +296,6 @@ def _run_from_args(args: argparse.Namespace) -> int:
         learn_episodes=args.learn_episodes,
         eval_after=args.eval_after,
         base_policy=args.base_policy,
-        residual_scale=args.residual_scale,
         record_bags=not args.no_bags,
         environment_label=args.label,
         seed=args.seed,
