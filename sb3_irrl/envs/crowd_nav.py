@@ -17,12 +17,11 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_irrl.envs.crowd_models import ORCACrowd, SocialForceCrowd
+from sb3_irrl.envs.sampling import sample_humans
 from sb3_irrl.envs.task import DEFAULT_HUMAN_POLICY, CrowdNavTask, HumanPolicy, Scenario, refuse_old_names
 
 #: CrowdNav's seed offsets per phase (crowd_sim.py ``counter_offset`` with case_capacity val = test = 1000).
 CASE_SEED_OFFSET = {"val": 0, "test": 1000, "train": 2000}
-#: CrowdNav redraws forever; a crowd that cannot fit raises instead.
-MAX_PLACEMENT_ATTEMPTS = 10_000
 
 
 def point_to_segment_distance(start: np.ndarray, end: np.ndarray) -> np.ndarray:
@@ -194,76 +193,6 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         """The simulator of ``task``."""
         return cls(**task.as_kwargs(), render_mode=render_mode)
 
-    # ------------------------------------------------------------------ sampling
-    def _sample_attributes(self, rng: Any) -> tuple[float, float]:
-        if self.randomize_attributes:
-            v_pref = float(rng.uniform(0.5, 1.5))
-            radius = float(rng.uniform(0.3, 0.5))
-            return v_pref, radius
-        return self.human_v_pref, self.human_radius
-
-    def _sample_humans(self, rng: Any, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """CrowdNav's ``generate_random_human_position``, draw for draw (``rng`` has ``random``/``uniform``)."""
-        (rx, ry), (rgx, rgy) = self._rp, self._rg
-        agents: list[tuple[float, float, float, float, float]] = [(rx, ry, rgx, rgy, self.robot_radius)]
-        starts_goals: list[tuple[float, float, float, float]] = []
-        v_prefs: list[float] = []
-        radii: list[float] = []
-        for _ in range(n):
-            v_pref, radius = self._sample_attributes(rng)
-            if self.scenario == "circle_crossing":
-                for attempt in range(MAX_PLACEMENT_ATTEMPTS + 1):
-                    if attempt == MAX_PLACEMENT_ATTEMPTS:
-                        self._placement_failed(len(starts_goals), n)
-                    angle = rng.random() * np.pi * 2
-                    px_noise = (rng.random() - 0.5) * v_pref
-                    py_noise = (rng.random() - 0.5) * v_pref
-                    px = self.circle_radius * np.cos(angle) + px_noise
-                    py = self.circle_radius * np.sin(angle) + py_noise
-                    if not any(
-                        math.hypot(px - ax, py - ay) < radius + ar + self.discomfort_dist
-                        or math.hypot(px - agx, py - agy) < radius + ar + self.discomfort_dist
-                        for ax, ay, agx, agy, ar in agents
-                    ):
-                        break
-                gx, gy = -px, -py
-            else:
-                sign = -1 if rng.random() > 0.5 else 1
-                for attempt in range(MAX_PLACEMENT_ATTEMPTS + 1):
-                    if attempt == MAX_PLACEMENT_ATTEMPTS:
-                        self._placement_failed(len(starts_goals), n)
-                    px = rng.random() * self.square_width * 0.5 * sign
-                    py = (rng.random() - 0.5) * self.square_width
-                    if not any(
-                        math.hypot(px - ax, py - ay) < radius + ar + self.discomfort_dist for ax, ay, _, _, ar in agents
-                    ):
-                        break
-                for attempt in range(MAX_PLACEMENT_ATTEMPTS + 1):
-                    if attempt == MAX_PLACEMENT_ATTEMPTS:
-                        self._placement_failed(len(starts_goals), n)
-                    gx = rng.random() * self.square_width * 0.5 * -sign
-                    gy = (rng.random() - 0.5) * self.square_width
-                    if not any(
-                        math.hypot(gx - agx, gy - agy) < radius + ar + self.discomfort_dist for _, _, agx, agy, ar in agents
-                    ):
-                        break
-            agents.append((px, py, gx, gy, radius))
-            starts_goals.append((px, py, gx, gy))
-            v_prefs.append(v_pref)
-            radii.append(radius)
-        return np.array(starts_goals, dtype=np.float64).reshape(n, 4), np.array(v_prefs), np.array(radii)
-
-    def _placement_failed(self, placed: int, n: int) -> None:
-        size = (
-            f"circle_radius={self.circle_radius}"
-            if self.scenario == "circle_crossing"
-            else f"square_width={self.square_width}"
-        )
-        raise ValueError(
-            f"could not place human {placed + 1} of {n} without overlap after {MAX_PLACEMENT_ATTEMPTS} draws: "
-            f"the scene is too small for {n} humans ({size}); use a larger one"
-        )
-
     # ------------------------------------------------------------------ gym API
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -306,7 +235,7 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
                 rng: Any = np.random.RandomState(CASE_SEED_OFFSET[phase] + case)
             else:
                 rng = self.np_random
-            starts_goals, v_prefs, radii = self._sample_humans(rng, n)
+            starts_goals, v_prefs, radii = sample_humans(self.task, rng, n, self._rp, self._rg)
         self._n = n
         self._hp = starts_goals[:, :2].tolist()
         self._hg = starts_goals[:, 2:].tolist()
