@@ -22,6 +22,7 @@ def _sample_attributes(task: CrowdNavTask, rng: Any) -> tuple[float, float]:
         return v_pref, radius
     return task.human_v_pref, task.human_radius
 
+
 def sample_humans(
     task: CrowdNavTask, rng: Any, n: int, robot_start: list[float], robot_goal: list[float]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -65,9 +66,7 @@ def sample_humans(
                     _placement_failed(task, len(starts_goals), n)
                 px = rng.random() * task.square_width * 0.5 * sign
                 py = (rng.random() - 0.5) * task.square_width
-                if not any(
-                    math.hypot(px - ax, py - ay) < radius + ar + task.discomfort_dist for ax, ay, _, _, ar in agents
-                ):
+                if not any(math.hypot(px - ax, py - ay) < radius + ar + task.discomfort_dist for ax, ay, _, _, ar in agents):
                     break
             for attempt in range(MAX_PLACEMENT_ATTEMPTS + 1):
                 if attempt == MAX_PLACEMENT_ATTEMPTS:
@@ -84,12 +83,9 @@ def sample_humans(
         radii.append(radius)
     return np.array(starts_goals, dtype=np.float64).reshape(n, 4), np.array(v_prefs), np.array(radii)
 
+
 def _placement_failed(task: CrowdNavTask, placed: int, n: int) -> None:
-    size = (
-        f"circle_radius={task.circle_radius}"
-        if task.scenario == "circle_crossing"
-        else f"square_width={task.square_width}"
-    )
+    size = f"circle_radius={task.circle_radius}" if task.scenario == "circle_crossing" else f"square_width={task.square_width}"
     raise ValueError(
         f"could not place human {placed + 1} of {n} without overlap after {MAX_PLACEMENT_ATTEMPTS} draws: "
         f"the scene is too small for {n} humans ({size}); use a larger one"
