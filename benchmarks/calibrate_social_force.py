@@ -52,7 +52,7 @@ def main() -> None:
     parser.add_argument("--lookahead", type=float, nargs="+", default=[0.0], help="prediction horizon [s]")
     parser.add_argument("--fov-weight", type=float, default=0.5, help="weight outside the field of view")
     parser.add_argument("--episodes", type=int, default=500)
-    parser.add_argument("--crowds", nargs="+", default=["sfm", "orca"], choices=["sfm", "orca"])
+    parser.add_argument("--human-policy", nargs="+", default=["sfm", "orca"], choices=["sfm", "orca"])
     parser.add_argument("--output", default=os.path.join(os.path.dirname(__file__), "results", "calibrate_social_force.json"))
     args = parser.parse_args()
 
@@ -60,7 +60,7 @@ def main() -> None:
     if os.path.exists(args.output):
         with open(args.output) as file:
             rows = json.load(file)
-    envs = {crowd: CrowdNavEnv(human_policy=crowd, robot_visible=True) for crowd in args.crowds}
+    envs = {crowd: CrowdNavEnv(human_policy=crowd, robot_visible=True) for crowd in args.human_policy}
     grid = itertools.product(args.strength, args.range, args.anisotropy, args.tau, args.fov, args.lookahead)
     for strength, rng, anisotropy, tau, fov, lookahead in grid:
         params = {
