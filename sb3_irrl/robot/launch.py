@@ -1,9 +1,9 @@
 """Start the robot-side processes (safety gate, simulated robot) quickly.
 
-``import sb3_irrl`` imports the learning stack (torch, Stable-Baselines3): seconds on a Jetson or a busy CPU. The
-safety gate and the simulated robot need none of it, so :func:`module_command` starts them with a stub parent
-package (only ``sb3_irrl.robot``, ``sb3_irrl.envs`` and what they import are loaded): the gate is up in well
-under a second instead of several.
+The safety gate and the simulated robot need neither the learning stack (torch, Stable-Baselines3: seconds on a
+Jetson or a busy CPU) nor the environment registration of ``import sb3_irrl``, so :func:`module_command` starts
+them with a stub parent package (only ``sb3_irrl.robot``, ``sb3_irrl.envs`` and what they import are loaded):
+the gate is up in well under a second.
 """
 
 from __future__ import annotations
