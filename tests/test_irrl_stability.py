@@ -267,6 +267,43 @@ def test_averaged_actor_rejects_a_bad_rate() -> None:
             IRRL("MlpPolicy", LinearTask(), actor_averaging=bad)
 
 
+# ------------------------------------------------------------------------------------------ annealed exploration
+def test_log_std_cap_moves_linearly_with_progress_bounds_the_samples_and_is_restored(tmp_path: Path) -> None:
+    kwargs: dict[str, Any] = {"seed": 1, "log_std_max_final": -3.0, "policy_kwargs": dict(SOFT, net_arch=[16, 16])}
+    model = IRRL("MlpPolicy", LinearTask(), **kwargs)
+    assert model.actor.log_std_max == -1.0  # progress 1: the policy's own bound
+    model._current_progress_remaining = 0.25
+    model._apply_exploration_schedule()
+    assert model.actor.log_std_max == pytest.approx(-3.0 + 2.0 * 0.25)  # by hand: final + (start - final) p
+    caps: list[float] = []
+    original = model.train
+
+    def train(gradient_steps: int, batch_size: int) -> None:
+        caps.append(model.actor.log_std_max)
+        original(gradient_steps, batch_size)
+
+    model.train = train  # type: ignore[method-assign]
+    model.learn(200)
+    # SB3's progress after step t of 200 is 1 - t / 200: the cap falls by 2 / 200 per step, to -3 at the end
+    np.testing.assert_allclose(caps, [-3.0 + 2.0 * (1.0 - t / 200) for t in range(1, 201)], atol=1e-12)
+    with th.no_grad():
+        _, log_std = model.actor.dist_params(th.randn(256, 3) * 3.0)
+    assert float(log_std.max()) <= -3.0 + 1e-6
+    model.save(tmp_path / "m.zip")
+    loaded = IRRL.load(tmp_path / "m.zip")
+    assert loaded.log_std_max_final == -3.0 and loaded.actor.log_std_max == pytest.approx(-3.0)
+    assert loaded._log_std_max_start == -1.0  # a new learn() budget anneals from the policy's bound again
+    loaded.set_env(LinearTask())
+    loaded.learn(10)
+    assert loaded.actor.log_std_max == pytest.approx(-3.0)  # progress 0 at the end of the new budget
+
+
+def test_log_std_cap_schedule_rejects_a_final_bound_outside_the_range() -> None:
+    for bad in (-0.5, -5.0, float("nan")):
+        with pytest.raises(ValueError, match="log_std_max_final"):
+            IRRL("MlpPolicy", LinearTask(), log_std_max_final=bad, policy_kwargs=dict(SOFT, net_arch=[16, 16]))
+
+
 # ----------------------------------------------------------------------------------------- unclipped critic input
 def test_unclipped_critic_action_is_the_literal_sum() -> None:
     env = _crowd()

@@ -127,6 +127,13 @@ class IRRL(OffPolicyAlgorithm):
         deterministic predictions (deployment, evaluation) use, while exploration and learning use the online
         actor (weight averaging for stability, Polyak and Juditsky 1992; Nikishin et al. 2018); not in the IRRL
         paper; 0 keeps no average; default: the policy's (AVG 0, crowd 1e-4)
+    :param log_std_max_final: anneal exploration: the actor's upper log-std bound moves linearly from the
+        policy's ``log_std_max`` (start of the ``learn()`` budget) to this value (its end), following the progress
+        that drives the learning-rate schedules. With the temperature near 0 the critic's action gradient holds
+        the standard deviation at the bound (docs/results.md), so the bound is what sets the exploration level;
+        lowering it lets the critic evaluate a policy ever closer to the deterministic one that is deployed
+        (decaying exploration, as the decaying epsilon of DQN, Mnih et al. 2015); not in the IRRL paper; ``None``
+        keeps the bound fixed
     :param td_min_variance: lower bound of ``sigma_delta^2`` (numerical guard of
         :class:`~sb3_irrl.common.td_scaling.ScaleTDError`)
     :param flush_denormal: call ``torch.set_flush_denormal(True)`` when ``learn()`` starts (process-wide; avoids
@@ -163,6 +170,7 @@ class IRRL(OffPolicyAlgorithm):
         residual_penalty: float | None = None,
         noise_correlation: float | None = None,
         actor_averaging: float | None = None,
+        log_std_max_final: float | None = None,
         td_min_variance: float = 1e-8,
         flush_denormal: bool = True,
         stats_window_size: int = 100,
@@ -232,6 +240,9 @@ class IRRL(OffPolicyAlgorithm):
         if not 0.0 <= actor_averaging <= 1.0:
             raise ValueError(f"actor_averaging must be in [0, 1], got {actor_averaging}")
         self.actor_averaging = float(actor_averaging)
+        if log_std_max_final is not None and not np.isfinite(log_std_max_final):
+            raise ValueError(f"log_std_max_final must be a finite number or None, got {log_std_max_final}")
+        self.log_std_max_final = None if log_std_max_final is None else float(log_std_max_final)
         # the AR(1) exploration noise of the current episode (learner state: saved, None at episode starts)
         self.exploration_noise: th.Tensor | None = None
         self.td_min_variance = td_min_variance
@@ -259,6 +270,14 @@ class IRRL(OffPolicyAlgorithm):
         self._average_params = [] if average is None else list(average.parameters())
         self.actor = self.policy.actor
         self.critic = self.policy.critic
+        self._log_std_max_start = self.actor.log_std_max
+        final = self.log_std_max_final
+        if final is not None and not self.actor.log_std_min < final <= self._log_std_max_start:
+            raise ValueError(
+                f"log_std_max_final ({final}) must lie in (log_std_min, log_std_max] = "
+                f"({self.actor.log_std_min}, {self._log_std_max_start}]"
+            )
+        self._apply_exploration_schedule()
         actor_lr = self.learning_rate if self.actor_learning_rate is None else self.actor_learning_rate
         self.actor_lr_schedule = FloatSchedule(actor_lr)
         ent_lr = actor_lr if self.ent_coef_learning_rate is None else self.ent_coef_learning_rate
@@ -288,6 +307,18 @@ class IRRL(OffPolicyAlgorithm):
         self._steppers: tuple[FastAdamStep, FastAdamStep, FastAdamStep | None] | None = None
         self._reset_log_stats()
         self._interrupt_requested = False
+
+    def _apply_exploration_schedule(self) -> None:
+        """Set the actor's upper log-std bound from the progress remaining (``log_std_max_final``)."""
+        final = self.log_std_max_final
+        if final is not None:
+            start = self._log_std_max_start
+            self.actor.log_std_max = final + (start - final) * float(self._current_progress_remaining)
+
+    def _on_step(self) -> None:
+        # SB3 calls this after every environment step, once the progress remaining is updated
+        super()._on_step()
+        self._apply_exploration_schedule()
 
     def _reset_log_stats(self) -> None:
         self._log_count = 0
@@ -559,6 +590,7 @@ class IRRL(OffPolicyAlgorithm):
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
         self._learn_callback: BaseCallback | None = callback
+        self._apply_exploration_schedule()
         return total_timesteps, callback
 
     def _install_sigint_handler(self) -> bool:
