@@ -317,6 +317,37 @@ def test_unclipped_critic_action_is_the_literal_sum() -> None:
     assert float(clipped.critic.action_input(obs, scaled).norm()) == pytest.approx(1.0, abs=1e-6)
 
 
+def test_residual_critic_input_reads_base_and_residual_side_by_side(tmp_path: Path) -> None:
+    from sb3_irrl.policies.actor_critic import QCritic, penultimate_normalize
+
+    env = _crowd()
+    model = IRRL("GNNPolicy", env, seed=0, policy_kwargs=dict(SMALL_GNN, critic_residual_input=True))
+    critic = model.critic
+    obs = {k: th.as_tensor(v)[None] for k, v in env.observation_space.sample().items()}
+    obs["base_action"] = th.tensor([[0.9, 0.6]])
+    scaled = th.tensor([[0.5, -1.0]], requires_grad=True)
+    # by hand: Q = w . normalize(MLP(features ++ base ++ a)) + b, the residual in [-1, 1] units, no clipping
+    assert critic.obs_normalizer is not None  # the crowd defaults normalize the inputs, base action excepted
+    features = critic.extract_features(critic.obs_normalizer(obs), critic.features_extractor)
+    manual = critic.q(penultimate_normalize(critic.latent_q(th.cat((features, obs["base_action"], scaled), dim=1))))
+    q = critic(obs, scaled)
+    assert th.allclose(q, manual)
+    # a residual whose sum with the base is beyond the speed limit still moves Q (no clip in the input)
+    (dq_da,) = th.autograd.grad(q.sum(), scaled)
+    assert float(dq_da.abs().min()) > 0.0
+    model.save(tmp_path / "m.zip")
+    assert IRRL.load(tmp_path / "m.zip").critic.residual_input
+    with pytest.raises(ValueError, match="residual_input"):
+        QCritic(
+            gym.spaces.Box(-1.0, 1.0, (3,)),
+            gym.spaces.Box(-1.0, 1.0, (2,)),
+            [8],
+            model.critic.features_extractor,
+            8,
+            residual_input=True,
+        )
+
+
 # -------------------------------------------------------------------------------------------------- save/load
 def test_every_stabiliser_is_saved_and_continues_exactly(tmp_path: Path) -> None:
     kwargs: dict[str, Any] = {

@@ -299,6 +299,12 @@ class QCritic(BaseModel):
     :param clip_action: with ``base_action_key``, read the executed action ``clip_norm(base + residual, v_pref)``
         (True) or the paper's literal sum ``base + residual`` (False): where the sum is beyond the speed limit the
         clipped action has no gradient along the speed direction, the sum keeps one
+    :param residual_input: with ``base_action_key``, append the residual itself (the ``[-1, 1]`` action) instead
+        of ``u``, after the base action (input ``features(s) ++ base ++ a``, as the actor reads the base). The
+        same information (``u`` is the base plus the residual), but the action input then varies only with the
+        residual: ``u`` follows the base action of the state within the few cm/s of exploration, so ``dQ/du``
+        mixes the value of states in which the base commands a velocity with the effect of commanding it. The
+        lookahead, if any, still propagates ``u``
     """
 
     action_space: spaces.Box
@@ -321,6 +327,7 @@ class QCritic(BaseModel):
         normalize_images: bool = True,
         lookahead_dt: float | None = None,
         clip_action: bool = True,
+        residual_input: bool = False,
     ):
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
@@ -328,6 +335,9 @@ class QCritic(BaseModel):
         action_dim = get_action_dim(action_space)
         _check_base_action_key(observation_space, base_action_key, action_dim)
         self.clip_action = bool(clip_action)
+        if residual_input and base_action_key is None:
+            raise ValueError("residual_input needs the residual framework (base_action_key)")
+        self.residual_input = bool(residual_input)
         self.obs_normalizer = None
         if lookahead_dt is not None:
             if not lookahead_dt > 0:
@@ -362,7 +372,8 @@ class QCritic(BaseModel):
         self.register_buffer("action_scale", (high - low) / 2.0, persistent=False)
         self.register_buffer("action_bias", (high + low) / 2.0, persistent=False)
 
-        self.latent_q, last_dim = _make_latent(features_dim + action_dim, self.net_arch, activation_fn)
+        input_dim = features_dim + action_dim * (2 if self.residual_input else 1)
+        self.latent_q, last_dim = _make_latent(input_dim, self.net_arch, activation_fn)
         self.q = nn.Linear(last_dim, 1)
         self.apply(_orthogonal_init)
 
@@ -378,6 +389,7 @@ class QCritic(BaseModel):
                 "penultimate_normalization": self.penultimate_normalization,
                 "lookahead_dt": self.lookahead_dt,
                 "clip_action": self.clip_action,
+                "residual_input": self.residual_input,
             }
         )
         return data
@@ -424,7 +436,10 @@ class QCritic(BaseModel):
         if self.obs_normalizer is not None:
             obs = self.obs_normalizer(obs)
         features = self.extract_features(obs, self.features_extractor)
-        latent = self.latent_q(th.cat((features, executed), dim=-1))
+        if self.residual_input:
+            latent = self.latent_q(th.cat((features, obs[self.base_action_key], actions), dim=-1))  # type: ignore[index]
+        else:
+            latent = self.latent_q(th.cat((features, executed), dim=-1))
         if self.penultimate_normalization:
             latent = penultimate_normalize(latent)
         return self.q(latent)

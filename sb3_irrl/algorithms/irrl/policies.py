@@ -67,6 +67,8 @@ class IRRLPolicy(BasePolicy):
         ``mask`` and ``base_action_key`` (the ``humans`` rows of the crowd observation over valid rows only)
     :param clip_critic_action: the critic reads ``clip_norm(base + residual, v_pref)`` (True) or the unclipped sum
         (False); residual framework only
+    :param critic_residual_input: the critic reads the residual itself, the base action only among its state
+        features (``QCritic(residual_input=True)``); residual framework only
     :param averaged_actor: keep an exponential moving average of the actor's weights (``actor_average``), used
         by deterministic predictions; IRRL sets it from its ``actor_averaging`` rate
     """
@@ -96,6 +98,7 @@ class IRRLPolicy(BasePolicy):
         normalize_inputs: bool = False,
         clip_critic_action: bool = True,
         averaged_actor: bool = False,
+        critic_residual_input: bool = False,
     ):
         if not isinstance(action_space, spaces.Box):
             raise ValueError(f"IRRL needs a continuous (Box) action space, got {action_space}")
@@ -125,6 +128,7 @@ class IRRLPolicy(BasePolicy):
         self.log_std_bound = log_std_bound
         self.normalize_inputs = bool(normalize_inputs)
         self.clip_critic_action = bool(clip_critic_action)
+        self.critic_residual_input = bool(critic_residual_input)
         self.averaged_actor = bool(averaged_actor)
         self.actor_average: SquashedGaussianActor | None = None
         self.obs_normalizer: InputNormalizer | None = None
@@ -168,6 +172,7 @@ class IRRLPolicy(BasePolicy):
             normalize_images=self.normalize_images,
             lookahead_dt=self.critic_lookahead,
             clip_action=self.clip_critic_action,
+            residual_input=self.critic_residual_input,
         )
         if self.normalize_inputs:
             self.obs_normalizer = self._make_normalizer()
@@ -201,6 +206,7 @@ class IRRLPolicy(BasePolicy):
                 "log_std_bound": self.log_std_bound,
                 "normalize_inputs": self.normalize_inputs,
                 "clip_critic_action": self.clip_critic_action,
+                "critic_residual_input": self.critic_residual_input,
                 "averaged_actor": self.averaged_actor,
                 "net_arch": self.net_arch,
                 "activation_fn": self.activation_fn,
