@@ -267,6 +267,43 @@ def test_averaged_actor_rejects_a_bad_rate() -> None:
             IRRL("MlpPolicy", LinearTask(), actor_averaging=bad)
 
 
+# ------------------------------------------------------------------------------------------ annealed exploration
+def test_log_std_cap_moves_linearly_with_progress_bounds_the_samples_and_is_restored(tmp_path: Path) -> None:
+    kwargs: dict[str, Any] = {"seed": 1, "log_std_max_final": -3.0, "policy_kwargs": dict(SOFT, net_arch=[16, 16])}
+    model = IRRL("MlpPolicy", LinearTask(), **kwargs)
+    assert model.actor.log_std_max == -1.0  # progress 1: the policy's own bound
+    model._current_progress_remaining = 0.25
+    model._apply_exploration_schedule()
+    assert model.actor.log_std_max == pytest.approx(-3.0 + 2.0 * 0.25)  # by hand: final + (start - final) p
+    caps: list[float] = []
+    original = model.train
+
+    def train(gradient_steps: int, batch_size: int) -> None:
+        caps.append(model.actor.log_std_max)
+        original(gradient_steps, batch_size)
+
+    model.train = train  # type: ignore[method-assign]
+    model.learn(200)
+    # SB3's progress after step t of 200 is 1 - t / 200: the cap falls by 2 / 200 per step, to -3 at the end
+    np.testing.assert_allclose(caps, [-3.0 + 2.0 * (1.0 - t / 200) for t in range(1, 201)], atol=1e-12)
+    with th.no_grad():
+        _, log_std = model.actor.dist_params(th.randn(256, 3) * 3.0)
+    assert float(log_std.max()) <= -3.0 + 1e-6
+    model.save(tmp_path / "m.zip")
+    loaded = IRRL.load(tmp_path / "m.zip")
+    assert loaded.log_std_max_final == -3.0 and loaded.actor.log_std_max == pytest.approx(-3.0)
+    assert loaded._log_std_max_start == -1.0  # a new learn() budget anneals from the policy's bound again
+    loaded.set_env(LinearTask())
+    loaded.learn(10)
+    assert loaded.actor.log_std_max == pytest.approx(-3.0)  # progress 0 at the end of the new budget
+
+
+def test_log_std_cap_schedule_rejects_a_final_bound_outside_the_range() -> None:
+    for bad in (-0.5, -5.0, float("nan")):
+        with pytest.raises(ValueError, match="log_std_max_final"):
+            IRRL("MlpPolicy", LinearTask(), log_std_max_final=bad, policy_kwargs=dict(SOFT, net_arch=[16, 16]))
+
+
 # ----------------------------------------------------------------------------------------- unclipped critic input
 def test_unclipped_critic_action_is_the_literal_sum() -> None:
     env = _crowd()
@@ -278,6 +315,37 @@ def test_unclipped_critic_action_is_the_literal_sum() -> None:
     assert th.allclose(model.critic.action_input(obs, scaled), expected)
     clipped = IRRL("GNNPolicy", env, seed=0, policy_kwargs=dict(SMALL_GNN, clip_critic_action=True))
     assert float(clipped.critic.action_input(obs, scaled).norm()) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_residual_critic_input_reads_base_and_residual_side_by_side(tmp_path: Path) -> None:
+    from sb3_irrl.policies.actor_critic import QCritic, penultimate_normalize
+
+    env = _crowd()
+    model = IRRL("GNNPolicy", env, seed=0, policy_kwargs=dict(SMALL_GNN, critic_residual_input=True))
+    critic = model.critic
+    obs = {k: th.as_tensor(v)[None] for k, v in env.observation_space.sample().items()}
+    obs["base_action"] = th.tensor([[0.9, 0.6]])
+    scaled = th.tensor([[0.5, -1.0]], requires_grad=True)
+    # by hand: Q = w . normalize(MLP(features ++ base ++ a)) + b, the residual in [-1, 1] units, no clipping
+    assert critic.obs_normalizer is not None  # the crowd defaults normalize the inputs, base action excepted
+    features = critic.extract_features(critic.obs_normalizer(obs), critic.features_extractor)
+    manual = critic.q(penultimate_normalize(critic.latent_q(th.cat((features, obs["base_action"], scaled), dim=1))))
+    q = critic(obs, scaled)
+    assert th.allclose(q, manual)
+    # a residual whose sum with the base is beyond the speed limit still moves Q (no clip in the input)
+    (dq_da,) = th.autograd.grad(q.sum(), scaled)
+    assert float(dq_da.abs().min()) > 0.0
+    model.save(tmp_path / "m.zip")
+    assert IRRL.load(tmp_path / "m.zip").critic.residual_input
+    with pytest.raises(ValueError, match="residual_input"):
+        QCritic(
+            gym.spaces.Box(-1.0, 1.0, (3,)),
+            gym.spaces.Box(-1.0, 1.0, (2,)),
+            [8],
+            model.critic.features_extractor,
+            8,
+            residual_input=True,
+        )
 
 
 # -------------------------------------------------------------------------------------------------- save/load
