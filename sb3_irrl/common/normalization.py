@@ -161,15 +161,29 @@ class InputNormalizer(nn.Module):
 
     def _refresh(self) -> None:
         """Recompute the float32 mean and 1/std that the forward pass uses (after every update and load)."""
-        self._affine: dict[str, tuple[torch.Tensor, torch.Tensor]] = {}
+        # Non-persistent buffers (not saved: they follow from the statistics), so that torch.func.functional_call
+        # can substitute them, e.g. with the stacked statistics of several learners under torch.func.vmap.
+        self._affine_names: dict[str, tuple[str, str]] = {}
         for key, stats in self.stats.items():
             assert isinstance(stats, WelfordStatistics)
             inv_std = stats.var.clamp_min(self.min_variance).rsqrt()
-            self._affine[key] = (stats.mean.to(torch.float32), inv_std.to(torch.float32))
+            names = (f"affine_mean_{key}", f"affine_inv_std_{key}")
+            self.register_buffer(names[0], stats.mean.to(torch.float32), persistent=False)
+            self.register_buffer(names[1], inv_std.to(torch.float32), persistent=False)
+            self._affine_names[key] = names
         # On the CPU the forward pass's affine tensors are rewritten in place through NumPy views after an update
         self._views: dict[str, tuple[np.ndarray, np.ndarray]] | None = None
         if all(stats.mean.device.type == "cpu" for stats in self.stats.values()):
-            self._views = {key: (mean32.numpy(), inv_std32.numpy()) for key, (mean32, inv_std32) in self._affine.items()}
+            buffers = self._buffers
+            self._views = {
+                key: (buffers[mean_name].numpy(), buffers[inv_std_name].numpy())  # type: ignore[union-attr]
+                for key, (mean_name, inv_std_name) in self._affine_names.items()
+            }
+
+    @property
+    def affine_buffer_names(self) -> list[str]:
+        """Names of the (non-persistent) buffers that the forward pass reads: the float32 mean and 1/std per key."""
+        return [name for names in self._affine_names.values() for name in names]
 
     def _refresh_views(self, key: str) -> None:
         assert self._views is not None
@@ -190,8 +204,9 @@ class InputNormalizer(nn.Module):
         return module
 
     def _transform(self, key: str, value: torch.Tensor) -> torch.Tensor:
-        mean, inv_std = self._affine[key]
-        return ((value - mean) * inv_std).clamp(-self.clip, self.clip)
+        mean_name, inv_std_name = self._affine_names[key]
+        mean, inv_std = self._buffers[mean_name], self._buffers[inv_std_name]
+        return ((value - mean) * inv_std).clamp(-self.clip, self.clip)  # type: ignore[operator]
 
     @torch.no_grad()
     def update(self, obs: TensorObs) -> None:

@@ -145,6 +145,12 @@ class GATv2Extractor(BaseFeaturesExtractor):
     :param dropout: Attention dropout (training mode only).
     """
 
+    #: skip the attention-score mask when nothing is padded (one data-dependent check). Set to False on a module
+    #: run under :func:`torch.func.vmap` (several learners, e.g. :class:`~sb3_irrl.algorithms.irrl.BatchedIRRL`),
+    #: where that check is unsupported control flow; the mask of an unpadded crowd adds ``-0.0``, so the values
+    #: are the same either way.
+    skip_unpadded_mask: bool = True
+
     def __init__(
         self,
         observation_space: spaces.Dict,
@@ -205,7 +211,7 @@ class GATv2Extractor(BaseFeaturesExtractor):
         # usual case with max_humans == n_humans): one check instead of 4 ops and an addition per layer.
         score_bias = (
             None
-            if bool(mask.all())
+            if self.skip_unpadded_mask and bool(mask.all())
             else torch.constant_pad_nd((mask == 0).to(mask.dtype) * torch.finfo(mask.dtype).min, (1, 0), 0.0)
         )
         convs = self._conv_list

@@ -1,6 +1,5 @@
 """Incremental Residual Reinforcement Learning (IRRL) as a Stable-Baselines3 algorithm."""
 
-import math
 import signal
 import threading
 from collections.abc import Callable
@@ -20,6 +19,7 @@ from stable_baselines3.common.utils import FloatSchedule
 
 from sb3_irrl.algorithms.irrl.defaults import defaults_for, merge_policy_kwargs
 from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
+from sb3_irrl.algorithms.irrl.functional import UpdateLosses, UpdateState, ar1_noise, irrl_update, td_scale_step
 from sb3_irrl.algorithms.irrl.policies import GNNPolicy, IRRLPolicy, MlpPolicy, MultiInputPolicy
 from sb3_irrl.common.td_scaling import ScaleTDError
 from sb3_irrl.policies.actor_critic import QCritic, SquashedGaussianActor, squashed_gaussian_log_prob
@@ -234,6 +234,8 @@ class IRRL(OffPolicyAlgorithm):
         self.actor_averaging = float(actor_averaging)
         # the AR(1) exploration noise of the current episode (learner state: saved, None at episode starts)
         self.exploration_noise: th.Tensor | None = None
+        #: the generator of the exploration noise (not saved); None: torch's global generator (seeded by ``seed``)
+        self.noise_generator: th.Generator | None = None
         self.td_min_variance = td_min_variance
         self.flush_denormal = flush_denormal
         self.log_ent_coef: th.Tensor | None = None
@@ -284,6 +286,8 @@ class IRRL(OffPolicyAlgorithm):
 
         self._actor_params = list(self.actor.parameters())
         self._critic_params = list(self.critic.parameters())
+        # floating observations are fed in the parameters' dtype (float64 learners read float32 spaces)
+        self._obs_float_dtype = th.empty((), dtype=self._actor_params[0].dtype).numpy().dtype
         self._pending: tuple[PyTorchObs, th.Tensor, th.Tensor] | None = None
         self._steppers: tuple[FastAdamStep, FastAdamStep, FastAdamStep | None] | None = None
         self._reset_log_stats()
@@ -308,6 +312,7 @@ class IRRL(OffPolicyAlgorithm):
             "_average_params",
             "_pending",
             "_steppers",
+            "noise_generator",
             "_learn_callback",
             "_previous_sigint_handler",
         ]
@@ -322,13 +327,18 @@ class IRRL(OffPolicyAlgorithm):
     # ---------------------------------------------------------------------------------------------- helpers
     def _obs_to_tensor(self, obs: np.ndarray | dict[str, np.ndarray]) -> PyTorchObs:
         # A copy: the tensor is saved in the autograd graph until the update, and the array may be reused.
+        dtype = self._obs_float_dtype
+
+        def copy(value: np.ndarray) -> np.ndarray:
+            return np.array(value, dtype=dtype if value.dtype.kind == "f" else None)
+
         if self.device.type == "cpu":
             if isinstance(obs, dict):
-                return {key: th.from_numpy(np.array(value)) for key, value in obs.items()}
-            return th.from_numpy(np.array(obs))
+                return {key: th.from_numpy(copy(value)) for key, value in obs.items()}
+            return th.from_numpy(copy(obs))
         if isinstance(obs, dict):
-            return {key: th.from_numpy(np.array(value)).to(self.device) for key, value in obs.items()}
-        return th.from_numpy(np.array(obs)).to(self.device)
+            return {key: th.from_numpy(copy(value)).to(self.device) for key, value in obs.items()}
+        return th.from_numpy(copy(obs)).to(self.device)
 
     @staticmethod
     def _cat_obs(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
@@ -355,26 +365,40 @@ class IRRL(OffPolicyAlgorithm):
 
         :return: the action in environment units and the ``[-1, 1]`` action stored in the buffer
         """
+        obs, noise = self._act_inputs()
+        with th.enable_grad():
+            actions, log_prob = self.actor.sample(obs, noise)
+        self._pending = (obs, actions, log_prob)
+        buffer_action = actions.detach().cpu().numpy()
+        return self._executed_action(buffer_action), buffer_action
+
+    def _draw_noise(self) -> th.Tensor:
+        """A standard normal ``(1, action_dim)`` sample in the parameters' dtype from :attr:`noise_generator`."""
+        shape = (1, self.action_space.shape[0])  # type: ignore[index]
+        return th.randn(shape, dtype=self._actor_params[0].dtype, device=self.device, generator=self.noise_generator)
+
+    def _act_inputs(self) -> tuple[PyTorchObs, th.Tensor]:
+        """
+        The inputs of the action to execute: the observation (a checked tensor copy, added first to the input
+        statistics) and the exploration noise (the AR(1) process of ``noise_correlation``, else fresh noise).
+        """
         assert self._last_obs is not None, "self._last_obs was not set"
         _check_finite(self._last_obs, "observation")  # type: ignore[arg-type]
         obs = self._obs_to_tensor(self._last_obs)  # type: ignore[arg-type]
         normalizer = self.policy.obs_normalizer
         if normalizer is not None:  # the statistics include the observation acted on (streaming-drl's order)
             normalizer.update(obs)
-        noise = None
+        noise = self._draw_noise()
         if self.noise_correlation > 0.0:
-            fresh = th.randn((1, self.action_space.shape[0]), device=self.device)  # type: ignore[index]
-            previous = self.exploration_noise
-            rho = self.noise_correlation
-            noise = fresh if previous is None else rho * previous + math.sqrt(1.0 - rho * rho) * fresh
+            noise = ar1_noise(self.exploration_noise, noise, self.noise_correlation)
             self.exploration_noise = noise
-        with th.enable_grad():
-            actions, log_prob = self.actor.sample(obs, noise)
-        self._pending = (obs, actions, log_prob)
-        buffer_action = actions.detach().cpu().numpy()
+        return obs, noise
+
+    def _executed_action(self, buffer_action: np.ndarray) -> np.ndarray:
+        """:return: the ``[-1, 1]`` sample in environment units (and logged)."""
         action = self.policy.unscale_action(buffer_action)
         self._log_abs_residual += float(np.abs(action).mean())  # the residual in environment units
-        return action, buffer_action
+        return action
 
     def _latest_transition(self) -> tuple[Any, Any, float, bool, bool]:
         """
@@ -438,89 +462,69 @@ class IRRL(OffPolicyAlgorithm):
         :param batch_size: ignored (always 1)
         """
         pending, self._pending = self._pending, None
-        obs_np, next_np, reward, terminated, done = self._latest_transition()
-        next_obs = self._obs_to_tensor(next_np)
+        obs_np, next_obs, reward, discount, sigma = self._update_inputs()
         if pending is not None:
             obs, actions, log_prob = pending
         else:
             obs = self._obs_to_tensor(obs_np)
             actions, log_prob = self._executed_sample(obs, self.replay_buffer.actions[0])  # type: ignore[union-attr]
+        actor_step, critic_step, alpha_step = self._optimizer_steppers()
+        params = (self._actor_params, self._critic_params, self._average_params)
+        state = UpdateState(*params, actor_step, critic_step, alpha_step, self.log_ent_coef)
+        critic, cat_obs = self.critic, self._cat_obs
 
-        # TD-error scale (paper, Algorithm 2): G is the undiscounted return since the episode started.
-        self.episode_return += reward
-        if terminated:
-            sigma = self.td_scaler.update(reward, 0.0, self.episode_return)
-        else:
-            sigma = self.td_scaler.update(reward, self.gamma, None)
+        def q_pair(obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor) -> th.Tensor:
+            return critic(cat_obs(obs, next_obs), th.cat((actions, next_actions))).view(1, 2)
+
+        ent_coef = self._ent_coef_value()
+        losses = irrl_update(
+            state,
+            self.actor.sample,
+            q_pair,
+            obs,
+            actions,
+            log_prob,
+            next_obs,
+            self._draw_noise(),
+            reward,
+            discount,
+            sigma,
+            ent_coef,
+            self._learning_rates(),
+            self.target_entropy,  # type: ignore[arg-type]
+            self.residual_penalty,
+            self.actor_averaging,
+            self._n_updates < self.critic_burn_in,
+        )
+        self._record_update(losses, ent_coef, sigma)
+
+    def _update_inputs(self) -> tuple[Any, PyTorchObs, float, float, float]:
+        """
+        Read the latest transition and feed the TD-error scale (paper, Algorithm 2: G is the undiscounted return
+        since the episode started); at an episode end the return and the exploration noise restart.
+
+        :return: the observation (numpy), the next observation (tensor), reward, discount and ``sigma_delta``
+        """
+        obs_np, next_np, reward, terminated, done = self._latest_transition()
+        sigma, self.episode_return = td_scale_step(self.td_scaler, reward, self.gamma, terminated, self.episode_return)
         if done:
             self.episode_return = 0.0
             self.exploration_noise = None
+        return obs_np, self._obs_to_tensor(next_np), reward, 0.0 if terminated else self.gamma, sigma
 
-        actor_step, critic_step, alpha_step = self._optimizer_steppers()
+    def _learning_rates(self) -> tuple[float, float, float]:
+        """The actor, critic and temperature learning rates at the current progress."""
         progress = self._current_progress_remaining
-        actor_step.optimizer.param_groups[0]["lr"] = self.actor_lr_schedule(progress)
-        critic_step.optimizer.param_groups[0]["lr"] = self.lr_schedule(progress)
-        ent_coef = self._ent_coef_value()
+        return self.actor_lr_schedule(progress), self.lr_schedule(progress), self.ent_coef_lr_schedule(progress)
 
-        with th.inference_mode():
-            next_actions, next_log_prob = self.actor.sample(next_obs)
-        # One critic forward on [s; s']: row 0 carries the gradients, row 1 is the bootstrap (no gradient).
-        q_values = self.critic(self._cat_obs(obs, next_obs), th.cat((actions, next_actions)))
-        q_value = q_values[0, 0]
-        q_float, q_next = q_values.detach().view(-1).tolist()
-        log_prob_float = float(log_prob.detach().item())
-        discount = 0.0 if terminated else self.gamma
-        target = reward + discount * (q_next - ent_coef * float(next_log_prob.item()))
-        delta = target - q_float
-        critic_loss = (delta / sigma) ** 2
-        actor_loss = ent_coef * log_prob_float - q_float
-        penalty = self.residual_penalty
-
-        # One backward pass through the critic gives dQ/dphi and dQ/da. The critic loss (delta / sigma)^2 has
-        # dL/dphi = -2 delta / sigma^2 * dQ/dphi (target without gradient); the actor loss alpha log pi - Q(s, a)
-        # has dL/dtheta = alpha dlog pi/dtheta - dQ/da da/dtheta, one backward pass through the actor of the
-        # surrogate alpha log pi - <a, dQ/da>. All from the pre-update parameters; then actor, critic, alpha steps.
-        n_critic = len(self._critic_params)
-        grads_q = th.autograd.grad(q_value, [*self._critic_params, actions], allow_unused=True)
-        dq_da = grads_q[n_critic]
-        assert dq_da is not None
-        critic_grads = list(grads_q[:n_critic])
-        if any(g is None for g in critic_grads):
-            critic_grads = [
-                th.zeros_like(p) if g is None else g for p, g in zip(self._critic_params, critic_grads, strict=True)
-            ]
-        th._foreach_mul_(critic_grads, -2.0 * delta / (sigma * sigma))  # type: ignore[arg-type]
-        surrogate = ent_coef * log_prob.sum() - (actions * dq_da).sum()
-        if penalty > 0.0:
-            squared = (actions * actions).sum()
-            surrogate = surrogate + penalty * squared
-            actor_loss += penalty * float(squared.detach().item())
-        actor_grads = th.autograd.grad(surrogate, self._actor_params, allow_unused=True)
-        if any(g is None for g in actor_grads):
-            actor_grads = tuple(
-                th.zeros_like(p) if g is None else g for p, g in zip(self._actor_params, actor_grads, strict=True)
-            )
-
-        burn_in = self._n_updates < self.critic_burn_in
-        if not burn_in:
-            actor_step.step(actor_grads)  # type: ignore[arg-type]
-            if self._average_params:
-                th._foreach_lerp_(self._average_params, self._actor_params, self.actor_averaging)  # type: ignore[arg-type]
-        critic_step.step(critic_grads)  # type: ignore[arg-type]
-        ent_coef_loss = 0.0
-        if alpha_step is not None and self.log_ent_coef is not None and not burn_in:
-            alpha_step.optimizer.param_groups[0]["lr"] = self.ent_coef_lr_schedule(progress)
-            # alpha * (-log pi - H_target), bracket detached: d/d(log alpha) = alpha * (-log pi - H_target)
-            entropy_gap = -(log_prob_float + self.target_entropy)  # type: ignore[operator]
-            ent_coef_loss = ent_coef * entropy_gap
-            alpha_step.step([self.log_ent_coef.detach().exp() * entropy_gap])
-
+    def _record_update(self, losses: UpdateLosses, ent_coef: float, sigma: float) -> None:
+        """Count the update and add its statistics to the logs (raise a deferred Ctrl-C)."""
         self._n_updates += 1
         self._log_count += 1
-        self._log_actor_loss += actor_loss
-        self._log_critic_loss += critic_loss
+        self._log_actor_loss += losses.actor_loss  # type: ignore[assignment]
+        self._log_critic_loss += losses.critic_loss  # type: ignore[assignment]
         self._log_ent_coef += ent_coef
-        self._log_ent_coef_loss += ent_coef_loss
+        self._log_ent_coef_loss += losses.ent_coef_loss  # type: ignore[assignment]
         self._log_td_scale += sigma
         if self._interrupt_requested:
             raise KeyboardInterrupt

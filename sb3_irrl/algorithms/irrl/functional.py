@@ -1,0 +1,288 @@
+"""The update equations of IRRL, written once for one learner and for ``K`` learners stacked on a leading axis.
+
+:meth:`sb3_irrl.IRRL.train` and :class:`~sb3_irrl.algorithms.irrl.batched.BatchedIRRL` run the same functions of
+this module; only the forward passes they hand in differ (the learner's own modules, or the same modules called
+with ``K`` stacked parameter sets under :func:`torch.func.vmap`, see :class:`StackedModule`). The per-learner
+numbers (reward, discount, TD scale, temperature, the losses) are *learner values*: a Python float for one
+learner, whose parameters have no learner axis, or a ``(K,)`` float64 tensor for ``K`` learners whose parameters,
+gradients and optimizer states carry a leading learner axis. The arithmetic on them is the same code, and
+float64 tensors follow IEEE double arithmetic exactly as Python floats do, so a batched learner reproduces a
+separate one up to the rounding of the batched matrix products.
+
+Autograd needs no ``vmap``: the ``K`` learners are independent, so the gradient of the *sum* of their losses
+with respect to the stacked parameters is, slice by slice, each learner's own gradient; and Adam, the weight
+averaging and the temperature step are element-wise, so one optimizer step on the stacked tensors is ``K``
+separate steps (all learners share the step count and the learning rates, as lockstep learners do).
+
+References: AVG (Vasan et al. 2024, https://arxiv.org/abs/2411.15370) for the incremental actor-critic update;
+the IRRL paper's Algorithms 1-3 for the TD-error scaling; ``torch.func`` (``stack_module_state``, ``vmap``,
+https://pytorch.org/docs/stable/func.html) for the stacked forward passes.
+"""
+
+import math
+from collections.abc import Callable, Sequence
+from typing import NamedTuple, TypeAlias
+
+import torch as th
+from stable_baselines3.common.type_aliases import PyTorchObs
+from torch import nn
+
+from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
+from sb3_irrl.common.td_scaling import ScaleTDError
+
+__all__ = [
+    "LearnerValue",
+    "StackedModule",
+    "UpdateLosses",
+    "UpdateState",
+    "ar1_noise",
+    "irrl_update",
+    "td_scale_step",
+]
+
+#: a per-learner number: a Python float (one learner, no learner axis) or a ``(K,)`` float64 tensor (K learners)
+LearnerValue: TypeAlias = float | th.Tensor
+#: ``sample(obs, noise) -> (action in [-1, 1], log_prob)``; ``noise=None`` draws it (one learner only)
+SampleFn: TypeAlias = Callable[[PyTorchObs, th.Tensor | None], tuple[th.Tensor, th.Tensor]]
+#: ``q_pair(obs, actions, next_obs, next_actions) -> (K, 2)``: ``Q(s, a)`` (with gradient) and ``Q(s', a')``
+QPairFn: TypeAlias = Callable[[PyTorchObs, th.Tensor, PyTorchObs, th.Tensor], th.Tensor]
+
+
+class UpdateState(NamedTuple):
+    """What one update changes: parameter lists (the optimizers' order), their steppers and the temperature."""
+
+    actor_params: list[th.Tensor]
+    critic_params: list[th.Tensor]
+    #: the averaged actor's parameters (empty without averaging), same order as ``actor_params``
+    average_params: list[th.Tensor]
+    actor_step: FastAdamStep
+    critic_step: FastAdamStep
+    #: None with a fixed temperature
+    alpha_step: FastAdamStep | None
+    #: ``log alpha`` (``(1,)``, or ``(K, 1)`` stacked), None with a fixed temperature
+    log_ent_coef: th.Tensor | None
+
+
+class UpdateLosses(NamedTuple):
+    """The losses of one update, per learner (floats for one learner, ``(K,)`` float64 tensors for K)."""
+
+    actor_loss: LearnerValue
+    critic_loss: LearnerValue
+    ent_coef_loss: LearnerValue
+
+
+def _per_learner(value: LearnerValue, like: th.Tensor) -> float | th.Tensor:
+    """``value`` ready to multiply ``like``: a float as is, a ``(K,)`` tensor cast and shaped ``(K, 1, ...)``."""
+    if isinstance(value, th.Tensor):
+        return value.to(like.dtype).view(-1, *([1] * (like.dim() - 1)))
+    return value
+
+
+def _learner_values(tensor: th.Tensor, stacked: bool) -> LearnerValue:
+    """The per-learner sums of a detached tensor: a float, or a ``(K,)`` float64 tensor over the leading axis."""
+    tensor = tensor.detach()
+    if stacked:
+        return tensor.reshape(tensor.shape[0], -1).sum(1).to(th.float64)
+    return float(tensor.item() if tensor.numel() == 1 else tensor.sum().item())
+
+
+def ar1_noise(previous: th.Tensor | None, fresh: th.Tensor, rho: float) -> th.Tensor:
+    """
+    Temporally correlated standard normal noise, ``eps_t = rho eps_{t-1} + sqrt(1 - rho^2) xi_t`` (``eps_0 = xi_0``):
+    each ``eps_t`` is standard normal, deviations last about ``1 / (1 - rho)`` steps (Ornstein-Uhlenbeck noise of
+    DDPG, Lillicrap et al. 2016; colored-noise exploration, Eberhard et al. 2023).
+
+    :param previous: ``eps_{t-1}``, or None at an episode start
+    :param fresh: ``xi_t``, standard normal
+    :param rho: the correlation in ``[0, 1)``; 0 returns ``fresh``
+    :return: ``eps_t``
+    """
+    if previous is None or rho == 0.0:
+        return fresh
+    return rho * previous + math.sqrt(1.0 - rho * rho) * fresh
+
+
+def td_scale_step(
+    scaler: ScaleTDError, reward: float, gamma: float, terminated: bool, episode_return: float
+) -> tuple[float, float]:
+    """
+    Feed one transition to the TD-error scale (the paper's Algorithm 2): ``ScaleTDError(r, 0, G)`` at a termination,
+    ``ScaleTDError(r, gamma, None)`` otherwise, ``G`` the undiscounted return since the episode started.
+
+    :param scaler: the learner's statistics (updated in place)
+    :param reward: ``r_t``
+    :param gamma: the discount factor
+    :param terminated: whether the episode terminated at this step (a time-limit truncation is not a termination)
+    :param episode_return: ``G`` before this step
+    :return: ``sigma_delta`` and ``G`` including this step
+    """
+    episode_return += reward
+    if terminated:
+        return scaler.update(reward, 0.0, episode_return), episode_return
+    return scaler.update(reward, gamma, None), episode_return
+
+
+def irrl_update(
+    state: UpdateState,
+    sample: SampleFn,
+    q_pair: QPairFn,
+    obs: PyTorchObs,
+    actions: th.Tensor,
+    log_prob: th.Tensor,
+    next_obs: PyTorchObs,
+    next_noise: th.Tensor | None,
+    reward: LearnerValue,
+    discount: LearnerValue,
+    sigma: LearnerValue,
+    ent_coef: LearnerValue,
+    learning_rates: tuple[float, float, float],
+    target_entropy: float,
+    residual_penalty: float,
+    actor_averaging: float,
+    burn_in: bool,
+) -> UpdateLosses:
+    """
+    One IRRL update (actor, critic, temperature) on the latest transition of every learner (see :class:`~sb3_irrl.IRRL`
+    for the equations and their sources). All losses are built from the pre-update parameters, then the actor,
+    the critic and the temperature are stepped (AVG's order).
+
+    :param state: the parameters, their steppers and the temperature
+    :param sample: the actor's reparameterised sampler (used without gradient for the bootstrap action)
+    :param q_pair: the critic on ``[s; s']``
+    :param obs: the observation acted on (the input of ``actions``)
+    :param actions: the executed ``[-1, 1]`` sample, still attached to the actor's graph
+    :param log_prob: its log-probability, attached to the actor's graph
+    :param next_obs: the next observation
+    :param next_noise: the standard normal noise of the bootstrap sample (None: ``sample`` draws it)
+    :param reward: ``r_t``
+    :param discount: ``gamma``, or 0 after a termination
+    :param sigma: the TD-error scale ``sigma_delta``
+    :param ent_coef: the temperature ``alpha`` before the update
+    :param learning_rates: actor, critic and temperature learning rates of this step
+    :param target_entropy: ``H_target``
+    :param residual_penalty: ``lambda`` of the penalty ``lambda ||a||^2`` on the executed action
+    :param actor_averaging: rate of the averaged actor (unused when ``state.average_params`` is empty)
+    :param burn_in: train the critic only (actor and temperature frozen)
+    :return: the losses, per learner
+    """
+    stacked = isinstance(reward, th.Tensor)
+    actor_step, critic_step, alpha_step = state.actor_step, state.critic_step, state.alpha_step
+    actor_step.optimizer.param_groups[0]["lr"] = learning_rates[0]
+    critic_step.optimizer.param_groups[0]["lr"] = learning_rates[1]
+
+    with th.inference_mode():
+        next_actions, next_log_prob = sample(next_obs, next_noise)
+    # One critic forward on [s; s']: column 0 carries the gradients, column 1 is the bootstrap (no gradient).
+    q_values = q_pair(obs, actions, next_obs, next_actions)
+    q_detached = q_values.detach()
+    if stacked:
+        q_float: LearnerValue = q_detached[:, 0].to(th.float64)
+        q_next: LearnerValue = q_detached[:, 1].to(th.float64)
+    else:
+        q_float, q_next = q_detached.view(-1).tolist()
+    log_prob_float = _learner_values(log_prob, stacked)
+    next_log_prob_float = _learner_values(next_log_prob, stacked)
+    target = reward + discount * (q_next - ent_coef * next_log_prob_float)
+    delta = target - q_float
+    critic_loss = (delta / sigma) ** 2
+    actor_loss = ent_coef * log_prob_float - q_float
+
+    # One backward pass through the critic gives dQ/dphi and dQ/da. The critic loss (delta / sigma)^2 has
+    # dL/dphi = -2 delta / sigma^2 * dQ/dphi (target without gradient); the actor loss alpha log pi - Q(s, a)
+    # has dL/dtheta = alpha dlog pi/dtheta - dQ/da da/dtheta, one backward pass through the actor of the
+    # surrogate alpha log pi - <a, dQ/da>. The learners are independent: the gradients of the sums over the
+    # learners are each learner's own gradients.
+    critic_params = state.critic_params
+    n_critic = len(critic_params)
+    grads_q = th.autograd.grad(q_values[:, 0].sum(), [*critic_params, actions], allow_unused=True)
+    dq_da = grads_q[n_critic]
+    assert dq_da is not None
+    critic_grads = list(grads_q[:n_critic])
+    if any(g is None for g in critic_grads):
+        critic_grads = [th.zeros_like(p) if g is None else g for p, g in zip(critic_params, critic_grads, strict=True)]
+    critic_scale = -2.0 * delta / (sigma * sigma)
+    if isinstance(critic_scale, th.Tensor):
+        th._foreach_mul_(critic_grads, [_per_learner(critic_scale, g) for g in critic_grads])  # type: ignore[misc, arg-type]
+    else:
+        th._foreach_mul_(critic_grads, critic_scale)  # type: ignore[arg-type]
+    surrogate = (_per_learner(ent_coef, log_prob) * log_prob).sum() - (actions * dq_da).sum()
+    if residual_penalty > 0.0:
+        squared = actions * actions
+        squared_sum = squared.sum()
+        surrogate = surrogate + residual_penalty * squared_sum
+        squared_value = _learner_values(squared, True) if stacked else float(squared_sum.detach().item())
+        actor_loss = actor_loss + residual_penalty * squared_value
+    actor_params = state.actor_params
+    actor_grads = th.autograd.grad(surrogate, actor_params, allow_unused=True)
+    if any(g is None for g in actor_grads):
+        actor_grads = tuple(th.zeros_like(p) if g is None else g for p, g in zip(actor_params, actor_grads, strict=True))
+
+    if not burn_in:
+        actor_step.step(actor_grads)  # type: ignore[arg-type]
+        if state.average_params:
+            th._foreach_lerp_(state.average_params, actor_params, actor_averaging)
+    critic_step.step(critic_grads)  # type: ignore[arg-type]
+    ent_coef_loss: LearnerValue = th.zeros_like(reward) if isinstance(reward, th.Tensor) else 0.0
+    log_ent_coef = state.log_ent_coef
+    if alpha_step is not None and log_ent_coef is not None and not burn_in:
+        alpha_step.optimizer.param_groups[0]["lr"] = learning_rates[2]
+        # alpha * (-log pi - H_target), bracket detached: d/d(log alpha) = alpha * (-log pi - H_target)
+        entropy_gap = -(log_prob_float + target_entropy)
+        ent_coef_loss = ent_coef * entropy_gap
+        alpha_step.step([log_ent_coef.detach().exp() * _per_learner(entropy_gap, log_ent_coef)])
+    return UpdateLosses(actor_loss, critic_loss, ent_coef_loss)
+
+
+class StackedModule:
+    """
+    ``K`` copies of one module architecture with their own parameters, run as one call under :func:`torch.func.vmap`.
+
+    The parameters are stacked on a leading learner axis (:func:`torch.func.stack_module_state`); they are leaf
+    tensors with gradient, so ``torch.autograd.grad`` of a sum over the learners gives the stacked per-learner
+    gradients. ``buffer_names`` lists the buffers that differ between the copies and that the forward pass reads
+    (the input normalizer's statistics), stacked too; the other buffers are shared constants. Each call swaps the
+    learner slices into ``template``'s parameter and buffer dicts (a lean ``functional_call``: a few dict writes).
+
+    :param modules: the ``K`` modules (same architecture); their values are copied
+    :param template: a module of the same architecture that runs the forward passes (a copy of ``modules[0]``
+        not used elsewhere)
+    :param buffer_names: the buffers to stack (dotted names)
+    """
+
+    def __init__(self, modules: Sequence[nn.Module], template: nn.Module, buffer_names: Sequence[str] = ()) -> None:
+        self.template = template
+        names = [name for name, _ in template.named_parameters()]
+        self.params: list[th.Tensor] = [
+            th.stack([dict(m.named_parameters())[name].detach() for m in modules]).requires_grad_(True) for name in names
+        ]
+        self.buffer_names = list(buffer_names)
+        self.buffers = [th.stack([m.get_buffer(name).detach() for m in modules]) for name in self.buffer_names]
+        self._slots: list[tuple[dict[str, th.Tensor | None], str]] = []
+        for name in names:
+            module_name, _, attr = name.rpartition(".")
+            self._slots.append((template.get_submodule(module_name)._parameters, attr))  # type: ignore[arg-type]
+        for name in self.buffer_names:
+            module_name, _, attr = name.rpartition(".")
+            self._slots.append((template.get_submodule(module_name)._buffers, attr))  # type: ignore[arg-type]
+
+    def call(self, method: Callable[..., th.Tensor | tuple[th.Tensor, ...]], *args: object) -> object:
+        """
+        Run ``method`` (a bound method of ``template``, or any function of it) for every learner.
+
+        :param method: the function to run; it reads the template's parameters
+        :param args: its arguments, each with a leading learner axis (tensors or dicts of tensors)
+        :return: its outputs, with a leading learner axis
+        """
+        slots = self._slots
+
+        def run(tensors: list[th.Tensor], *inputs: object) -> object:
+            saved = [slot[attr] for slot, attr in slots]
+            for (slot, attr), value in zip(slots, tensors, strict=True):
+                slot[attr] = value
+            try:
+                return method(*inputs)
+            finally:
+                for (slot, attr), value in zip(slots, saved, strict=True):  # type: ignore[assignment]
+                    slot[attr] = value
+
+        return th.func.vmap(run)([*self.params, *self.buffers], *args)
