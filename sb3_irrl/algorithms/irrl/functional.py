@@ -51,10 +51,10 @@ QPairFn: TypeAlias = Callable[[PyTorchObs, th.Tensor, PyTorchObs, th.Tensor], th
 class UpdateState(NamedTuple):
     """What one update changes: parameter lists (the optimizers' order), their steppers and the temperature."""
 
-    actor_params: list[th.Tensor]
-    critic_params: list[th.Tensor]
+    actor_params: Sequence[th.Tensor]
+    critic_params: Sequence[th.Tensor]
     #: the averaged actor's parameters (empty without averaging), same order as ``actor_params``
-    average_params: list[th.Tensor]
+    average_params: Sequence[th.Tensor]
     actor_step: FastAdamStep
     critic_step: FastAdamStep
     #: None with a fixed temperature
@@ -220,7 +220,7 @@ def irrl_update(
     if not burn_in:
         actor_step.step(actor_grads)  # type: ignore[arg-type]
         if state.average_params:
-            th._foreach_lerp_(state.average_params, actor_params, actor_averaging)
+            th._foreach_lerp_(state.average_params, actor_params, actor_averaging)  # type: ignore[call-overload]
     critic_step.step(critic_grads)  # type: ignore[arg-type]
     ent_coef_loss: LearnerValue = th.zeros_like(reward) if isinstance(reward, th.Tensor) else 0.0
     log_ent_coef = state.log_ent_coef
