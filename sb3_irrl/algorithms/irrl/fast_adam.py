@@ -66,6 +66,9 @@ class FastAdamStep:
         """
         :param grads: the gradient of each parameter (same order as the optimizer's parameters)
         """
+        # The fused kernel reads a gradient in its parameter's memory layout: a gradient with other strides (e.g.
+        # the transposed weight gradient of a linear layer run under torch.func.vmap) is made contiguous first.
+        grads = [g if g.is_contiguous() else g.contiguous() for g in grads]
         if not self.fast:
             for p, g in zip(self.params, grads, strict=True):
                 p.grad = g
@@ -81,7 +84,7 @@ class FastAdamStep:
         th._foreach_add_(self.state_steps, 1)
         th._fused_adam_(
             self.params,
-            list(grads),
+            grads,
             self.exp_avgs,
             self.exp_avg_sqs,
             [],

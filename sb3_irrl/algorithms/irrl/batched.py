@@ -1,0 +1,387 @@
+"""Many independent IRRL learners in one process: ``K`` learners whose tensors carry a leading seed axis.
+
+At a batch of one, an IRRL step costs the number of framework ops, not the arithmetic, so ``K`` learners whose
+networks run as one call over stacked parameters (:func:`torch.func.vmap`, :class:`StackedModule`) cost far less
+than ``K`` learners stepped in turn. :class:`BatchedIRRL` holds ``K`` ordinary :class:`~sb3_irrl.IRRL` models, each
+with its own environment, seed, TD statistics, input statistics, exploration noise stream and episode
+bookkeeping (their own SB3 loggers, callbacks and Monitor files), steps them in lockstep (episodes end
+independently) and runs their update through the same function as :meth:`IRRL.train` does
+(:func:`~sb3_irrl.algorithms.irrl.functional.irrl_update`). Each learner is an ordinary IRRL model again after
+:meth:`BatchedIRRL.sync`: it saves to a standard ``.zip`` that :meth:`IRRL.load` reads and continues from.
+
+Built from the same seeds, ``BatchedIRRL.from_seeds(make_model, seeds)`` reproduces ``make_model(seed).learn(n)``
+for every seed (up to the rounding of batched matrix products; to 1e-9 in float64, pinned by a test).
+"""
+
+import copy
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.type_aliases import MaybeCallback, PyTorchObs
+
+from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
+from sb3_irrl.algorithms.irrl.functional import StackedModule, UpdateLosses, UpdateState, irrl_update
+from sb3_irrl.algorithms.irrl.irrl import CONTINUAL_TIMESTEPS, IRRL
+from sb3_irrl.common.normalization import InputNormalizer
+
+__all__ = ["BatchedIRRL"]
+
+SelfBatchedIRRL = TypeVar("SelfBatchedIRRL", bound="BatchedIRRL")
+
+#: the options that the lockstep update shares between the learners (they must be equal)
+_SHARED_OPTIONS = ("critic_burn_in", "residual_penalty", "actor_averaging", "target_entropy", "noise_correlation")
+
+
+def _stack_obs(observations: Sequence[PyTorchObs]) -> PyTorchObs:
+    """Stack per-learner observations (tensors or dicts of tensors) on a new leading learner axis."""
+    first = observations[0]
+    if isinstance(first, dict):
+        return {key: th.stack([obs[key] for obs in observations]) for key in first}  # type: ignore[index]
+    return th.stack(observations)  # type: ignore[arg-type]
+
+
+def _normalizer_buffer_names(module: th.nn.Module) -> list[str]:
+    """The dotted names of the input-normalizer buffers that ``module``'s forward pass reads."""
+    return [
+        f"{prefix}.{name}" if prefix else name
+        for prefix, sub in module.named_modules()
+        if isinstance(sub, InputNormalizer)
+        for name in sub.affine_buffer_names
+    ]
+
+
+def _stacked_optimizer(optimizers: Sequence[th.optim.Optimizer], params: list[th.Tensor]) -> th.optim.Optimizer:
+    """One optimizer of the same class and settings over the stacked parameters, its state stacked from the learners'."""
+    first = optimizers[0]
+    if len(first.param_groups) != 1:
+        raise ValueError("BatchedIRRL needs optimizers with one parameter group")
+    settings = {key: value for key, value in first.param_groups[0].items() if key not in ("params", "initial_lr")}
+    stacked = type(first)(params, **settings)
+    for i, param in enumerate(params):
+        states = [opt.state[opt.param_groups[0]["params"][i]] for opt in optimizers]
+        if all(len(state) == 0 for state in states):
+            continue
+        if any(len(state) == 0 for state in states):
+            raise ValueError("BatchedIRRL: some learners' optimizers have stepped and others not")
+        entry: dict[str, Any] = {}
+        for key, value in states[0].items():
+            if key == "step":
+                if any(float(state["step"]) != float(value) for state in states):
+                    raise ValueError("BatchedIRRL needs learners that have done the same number of optimizer steps")
+                entry[key] = value.clone()
+            else:
+                entry[key] = th.stack([state[key] for state in states])
+        stacked.state[param] = entry
+    return stacked
+
+
+class BatchedIRRL:
+    """
+    ``K`` independent :class:`~sb3_irrl.IRRL` learners stepped in lockstep in one process, their networks, Adam
+    steps, weight averaging and temperature steps run once over parameters stacked on a leading seed axis.
+
+    Every learner keeps its own weights, Adam moments, temperature, TD statistics, input statistics, averaged
+    actor, exploration noise stream (:attr:`IRRL.noise_generator`), environment, logger and callbacks. Between
+    :meth:`sync` calls the stacked tensors are the learners' true parameters; :meth:`learn` syncs when it ends, and
+    :meth:`to_irrl` / :meth:`save` sync before handing a learner out. A callback that reads a learner's networks
+    during :meth:`learn` (e.g. an evaluation) must call :meth:`sync` first.
+
+    The learners must share the architecture, the learning-rate schedules (read from the first learner; all
+    learners have done the same number of steps) and the options in ``_SHARED_OPTIONS``; their discount factors
+    and seeds may differ. CPU only.
+
+    :param learners: the learners (each with its own environment), all at the same step count
+    :param generators: one noise generator per learner (None: each keeps its :attr:`IRRL.noise_generator`, or
+        torch's global one)
+    """
+
+    def __init__(self, learners: Sequence[IRRL], generators: Sequence[th.Generator] | None = None) -> None:
+        if len(learners) == 0:
+            raise ValueError("BatchedIRRL needs at least one learner")
+        self.learners = list(learners)
+        first = self.learners[0]
+        for learner in self.learners:
+            if learner.device.type != "cpu":
+                raise ValueError(f"BatchedIRRL runs on the CPU, got a learner on {learner.device}")
+            if type(learner.policy) is not type(first.policy):
+                raise ValueError("BatchedIRRL needs learners with the same policy class")
+            for option in _SHARED_OPTIONS:
+                if getattr(learner, option) != getattr(first, option):
+                    raise ValueError(f"BatchedIRRL needs learners with the same {option}")
+            if (learner.log_ent_coef is None) != (first.log_ent_coef is None):
+                raise ValueError("BatchedIRRL needs learners that all learn, or all fix, the temperature")
+            if learner.num_timesteps != first.num_timesteps or learner._n_updates != first._n_updates:
+                raise ValueError("BatchedIRRL needs learners at the same step count")
+        if generators is not None:
+            if len(generators) != len(self.learners):
+                raise ValueError(f"{len(generators)} generators for {len(self.learners)} learners")
+            for learner, generator in zip(self.learners, generators, strict=True):
+                learner.noise_generator = generator
+        self._build()
+
+    @classmethod
+    def from_seeds(cls, make_model: Callable[[int], IRRL], seeds: Sequence[int]) -> "BatchedIRRL":
+        """
+        Build one learner per seed with ``make_model(seed)`` (which must pass ``seed`` to :class:`IRRL`), each
+        with a noise generator that continues torch's global generator from where the learner's construction
+        left it: the learners draw the noise that ``make_model(seed).learn(...)`` would draw.
+
+        :param make_model: builds an IRRL model (and its environment) for a seed
+        :param seeds: the seeds
+        :return: the batched learners
+        """
+        learners, generators = [], []
+        for seed in seeds:
+            learners.append(make_model(int(seed)))
+            generator = th.Generator()
+            generator.set_state(th.random.get_rng_state())
+            generators.append(generator)
+        return cls(learners, generators)
+
+    @property
+    def n_learners(self) -> int:
+        """``K``, the number of learners."""
+        return len(self.learners)
+
+    # ------------------------------------------------------------------------------------------------ state
+    def _build(self) -> None:
+        """Stack the learners' parameters, optimizer states and temperatures."""
+        learners, first = self.learners, self.learners[0]
+        actor_template, critic_template = copy.deepcopy(first.actor), copy.deepcopy(first.critic)
+        for template in (actor_template, critic_template):
+            template.train(False)  # SB3's rollouts put the policy in evaluation mode, as IRRL learns
+            for module in template.modules():
+                if hasattr(module, "skip_unpadded_mask"):
+                    module.skip_unpadded_mask = False  # type: ignore[assignment]  # no data-dependent check under vmap
+        self._actor = StackedModule([m.actor for m in learners], actor_template, _normalizer_buffer_names(actor_template))
+        self._critic = StackedModule([m.critic for m in learners], critic_template, _normalizer_buffer_names(critic_template))
+        # one shared input normalizer per learner: the actor's and the critic's stacked statistics are the same tensors
+        if self._critic.buffer_names == self._actor.buffer_names:
+            self._critic.buffers = self._actor.buffers
+        self._normalizer_keys = [name.rpartition(".")[2] for name in self._actor.buffer_names]
+        average = first.policy.actor_average
+        self._average: list[th.Tensor] = []
+        if average is not None:
+            self._average = [
+                th.stack([p.detach() for p in params]) for params in zip(*(m._average_params for m in learners), strict=True)
+            ]
+        self._log_ent_coef: th.Tensor | None = None
+        alpha_step = None
+        if first.log_ent_coef is not None:
+            self._log_ent_coef = th.stack([m.log_ent_coef.detach() for m in learners]).requires_grad_(True)  # type: ignore[union-attr]
+            alpha_opt = _stacked_optimizer([m.ent_coef_optimizer for m in learners], [self._log_ent_coef])  # type: ignore[misc]
+            alpha_step = FastAdamStep(alpha_opt)
+        else:
+            self._fixed_ent_coef = th.tensor([float(m.ent_coef_tensor.item()) for m in learners], dtype=th.float64)
+        actor_opt = _stacked_optimizer([m.actor.optimizer for m in learners], self._actor.params)
+        critic_opt = _stacked_optimizer([m.critic.optimizer for m in learners], self._critic.params)
+        self._state = UpdateState(
+            self._actor.params,
+            self._critic.params,
+            self._average,
+            FastAdamStep(actor_opt),
+            FastAdamStep(critic_opt),
+            alpha_step,
+            self._log_ent_coef,
+        )
+        self._pending: tuple[PyTorchObs, th.Tensor, th.Tensor] | None = None
+
+    @th.no_grad()
+    def sync(self) -> None:
+        """Write the stacked parameters, optimizer states and temperatures back into the learners."""
+        state = self._state
+        for k, learner in enumerate(self.learners):
+            for stacked, param in zip(self._actor.params, learner._actor_params, strict=True):
+                param.copy_(stacked[k])
+            for stacked, param in zip(self._critic.params, learner._critic_params, strict=True):
+                param.copy_(stacked[k])
+            for stacked, param in zip(self._average, learner._average_params, strict=True):
+                param.copy_(stacked[k])
+            pairs: list[tuple[th.optim.Optimizer | None, FastAdamStep | None]] = [
+                (learner.actor.optimizer, state.actor_step),
+                (learner.critic.optimizer, state.critic_step),
+                (learner.ent_coef_optimizer, state.alpha_step),
+            ]
+            for optimizer, step in pairs:
+                if optimizer is None or step is None:
+                    continue
+                for param, stacked_param in zip(optimizer.param_groups[0]["params"], step.params, strict=True):
+                    entry = step.optimizer.state.get(stacked_param)
+                    if entry:
+                        optimizer.state[param] = {
+                            key: value.clone() if key == "step" else value[k].clone() for key, value in entry.items()
+                        }
+            if self._log_ent_coef is not None:
+                learner.log_ent_coef.copy_(self._log_ent_coef[k])  # type: ignore[union-attr]
+
+    def to_irrl(self, k: int) -> IRRL:
+        """
+        :param k: the learner's index
+        :return: learner ``k``, synchronised: an ordinary IRRL model (it keeps its noise generator)
+        """
+        self.sync()
+        return self.learners[k]
+
+    def save(self, k: int, path: str) -> None:
+        """
+        Save learner ``k`` as a standard IRRL ``.zip`` (:meth:`IRRL.load` reads it and continues learning).
+
+        :param k: the learner's index
+        :param path: the file
+        """
+        self.to_irrl(k).save(path)
+
+    # ------------------------------------------------------------------------------------------------ the step
+    def _refresh_normalizers(self) -> None:
+        """Copy every learner's input statistics (updated in place on acting) into the stacked buffers."""
+        if not self._normalizer_keys:
+            return
+        normalizers = [learner.policy.obs_normalizer for learner in self.learners]
+        for name, stacked in zip(self._normalizer_keys, self._actor.buffers, strict=True):
+            th.stack([normalizer._buffers[name] for normalizer in normalizers], out=stacked)  # type: ignore[union-attr,misc]
+
+    def _act(self) -> tuple[list[np.ndarray], np.ndarray]:
+        """Every learner's action (IRRL's ``_sample_action``, the actor's forward pass batched)."""
+        inputs = [learner._act_inputs() for learner in self.learners]
+        self._refresh_normalizers()
+        obs = _stack_obs([obs for obs, _ in inputs])
+        noise = th.stack([noise for _, noise in inputs])
+        with th.enable_grad():
+            actions, log_prob = self._actor.call(self._actor.template.sample, obs, noise)  # type: ignore[misc]
+        self._pending = (obs, actions, log_prob)
+        buffer_actions = actions.detach().cpu().numpy()
+        env_actions = [learner._executed_action(buffer_actions[k]) for k, learner in enumerate(self.learners)]
+        return env_actions, buffer_actions
+
+    def _ent_coef(self) -> th.Tensor:
+        if self._log_ent_coef is not None:
+            return self._log_ent_coef.detach().exp().view(-1).to(th.float64)
+        return self._fixed_ent_coef
+
+    def _train(self) -> None:
+        """One IRRL update of every learner (IRRL's ``train``, the networks batched)."""
+        assert self._pending is not None
+        (obs, actions, log_prob), self._pending = self._pending, None
+        learners, first = self.learners, self.learners[0]
+        inputs = [learner._update_inputs() for learner in learners]
+        next_obs = _stack_obs([item[1] for item in inputs])
+        reward, discount, sigma = (th.tensor([item[i] for item in inputs], dtype=th.float64) for i in (2, 3, 4))
+        next_noise = th.stack([learner._draw_noise() for learner in learners])
+        actor, critic = self._actor, self._critic
+        actor_template, critic_template, cat_obs = actor.template, critic.template, IRRL._cat_obs
+
+        def sample(obs: PyTorchObs, noise: th.Tensor | None) -> tuple[th.Tensor, th.Tensor]:
+            return actor.call(actor_template.sample, obs, noise)  # type: ignore[return-value, arg-type]
+
+        def q_one(obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor) -> th.Tensor:
+            return critic_template(cat_obs(obs, next_obs), th.cat((actions, next_actions))).view(2)
+
+        def q_pair(obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor) -> th.Tensor:
+            return critic.call(q_one, obs, actions, next_obs, next_actions)  # type: ignore[return-value]
+
+        ent_coef = self._ent_coef()
+        losses = irrl_update(
+            self._state,
+            sample,
+            q_pair,
+            obs,
+            actions,
+            log_prob,
+            next_obs,
+            next_noise,
+            reward,
+            discount,
+            sigma,
+            ent_coef,
+            first._learning_rates(),
+            first.target_entropy,  # type: ignore[arg-type]
+            first.residual_penalty,
+            first.actor_averaging,
+            first._n_updates < first.critic_burn_in,
+        )
+        columns = [value.tolist() for value in losses]  # type: ignore[union-attr]
+        ent_coefs, sigmas = ent_coef.tolist(), sigma.tolist()
+        for k, learner in enumerate(learners):
+            learner._record_update(UpdateLosses(columns[0][k], columns[1][k], columns[2][k]), ent_coefs[k], sigmas[k])
+
+    def _step(self, callbacks: Sequence[BaseCallback], log_interval: int | None) -> bool:
+        """
+        One lockstep step: act, step every environment, record (SB3's ``collect_rollouts`` for one step), update.
+
+        :return: False when a callback stopped learning (then no learner updates on this step)
+        """
+        env_actions, buffer_actions = self._act()
+        continue_training = True
+        for k, (learner, callback) in enumerate(zip(self.learners, callbacks, strict=True)):
+            callback.on_rollout_start()
+            assert learner.env is not None and learner.replay_buffer is not None
+            new_obs, rewards, dones, infos = learner.env.step(env_actions[k])
+            learner.num_timesteps += 1
+            callback.update_locals({"actions": env_actions[k], "new_obs": new_obs, "rewards": rewards, "dones": dones, "infos": infos})
+            if not callback.on_step():
+                continue_training = False
+            learner._update_info_buffer(infos, dones)
+            learner._store_transition(learner.replay_buffer, buffer_actions[k], new_obs, rewards, dones, infos)  # type: ignore[arg-type]
+            learner._update_current_progress_remaining(learner.num_timesteps, learner._total_timesteps)
+            learner._on_step()
+            for done in dones:
+                if done:
+                    learner._episode_num += 1
+                    if log_interval is not None and learner._episode_num % log_interval == 0:
+                        learner.dump_logs()
+            callback.on_rollout_end()
+        if not continue_training:
+            self._pending = None
+            return False
+        self._train()
+        return True
+
+    def learn(
+        self: SelfBatchedIRRL,
+        total_timesteps: int | None = None,
+        callbacks: Sequence[MaybeCallback] | None = None,
+        log_interval: int = 4,
+        tb_log_name: str = "IRRL",
+        reset_num_timesteps: bool = True,
+    ) -> SelfBatchedIRRL:
+        """
+        Learn, one update per environment step for every learner, in lockstep.
+
+        :param total_timesteps: environment steps per learner; None learns until a callback returns False
+        :param callbacks: one callback (or list, or None) per learner
+        :param log_interval: log every ``log_interval`` episodes (per learner)
+        :param tb_log_name: name of the TensorBoard run
+        :param reset_num_timesteps: whether to reset the step counters (and the environments)
+        :return: self
+        """
+        budget = CONTINUAL_TIMESTEPS if total_timesteps is None else int(total_timesteps)
+        if callbacks is not None and len(callbacks) != self.n_learners:
+            raise ValueError(f"{len(callbacks)} callbacks for {self.n_learners} learners")
+        if any(learner.flush_denormal for learner in self.learners):
+            th.set_flush_denormal(True)
+        prepared: list[BaseCallback] = []
+        totals = set()
+        for k, learner in enumerate(self.learners):
+            total, callback = learner._setup_learn(
+                budget, None if callbacks is None else callbacks[k], reset_num_timesteps, tb_log_name, False
+            )
+            callback.on_training_start(locals(), globals())
+            learner.policy.set_training_mode(False)
+            prepared.append(callback)
+            totals.add(total)
+        if len(totals) != 1:
+            raise ValueError("BatchedIRRL needs learners at the same step count")
+        total = totals.pop()
+        self._pending = None
+        try:
+            while self.learners[0].num_timesteps < total:
+                if not self._step(prepared, log_interval):
+                    break
+        finally:
+            self.sync()
+        for callback in prepared:
+            callback.on_training_end()
+        return self
