@@ -4,4 +4,4 @@ from sb3_irrl.algorithms.irrl.batched import BatchedIRRL
 from sb3_irrl.algorithms.irrl.irrl import IRRL
 from sb3_irrl.algorithms.irrl.policies import GNNPolicy, IRRLPolicy, MlpPolicy, MultiInputPolicy
 
-__all__ = ["BatchedIRRL", "IRRL", "GNNPolicy", "IRRLPolicy", "MlpPolicy", "MultiInputPolicy"]
+__all__ = ["IRRL", "BatchedIRRL", "GNNPolicy", "IRRLPolicy", "MlpPolicy", "MultiInputPolicy"]

@@ -15,7 +15,7 @@ for every seed (up to the rounding of batched matrix products; to 1e-9 in float6
 
 import copy
 from collections.abc import Callable, Sequence
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 import numpy as np
 import torch as th
@@ -250,7 +250,8 @@ class BatchedIRRL:
         obs = _stack_obs([obs for obs, _ in inputs])
         noise = th.stack([noise for _, noise in inputs])
         with th.enable_grad():
-            actions, log_prob = self._actor.call(self._actor.template.sample, obs, noise)  # type: ignore[misc]
+            sampled = self._actor.call(self._actor.template.sample, obs, noise)  # type: ignore[arg-type]
+        actions, log_prob = cast(tuple[th.Tensor, th.Tensor], sampled)
         self._pending = (obs, actions, log_prob)
         buffer_actions = actions.detach().cpu().numpy()
         env_actions = [learner._executed_action(buffer_actions[k]) for k, learner in enumerate(self.learners)]
@@ -320,7 +321,8 @@ class BatchedIRRL:
             assert learner.env is not None and learner.replay_buffer is not None
             new_obs, rewards, dones, infos = learner.env.step(env_actions[k])
             learner.num_timesteps += 1
-            callback.update_locals({"actions": env_actions[k], "new_obs": new_obs, "rewards": rewards, "dones": dones, "infos": infos})
+            step_locals = {"actions": env_actions[k], "new_obs": new_obs, "rewards": rewards, "dones": dones, "infos": infos}
+            callback.update_locals(step_locals)
             if not callback.on_step():
                 continue_training = False
             learner._update_info_buffer(infos, dones)

@@ -1,0 +1,131 @@
+"""BatchedIRRL: K IRRL learners stacked on a seed axis reproduce K separate IRRL runs, and export as IRRL zips."""
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from irrl_state import assert_same_state, learner_state
+
+from sb3_irrl import IRRL
+from sb3_irrl.algorithms.irrl import BatchedIRRL
+from sb3_irrl.controllers import SocialForcePolicy
+from sb3_irrl.envs import CrowdNavEnv
+from sb3_irrl.wrappers import ResidualActionWrapper
+
+
+@pytest.fixture
+def float64() -> Iterator[None]:
+    previous = th.get_default_dtype()
+    th.set_default_dtype(th.float64)
+    try:
+        yield
+    finally:
+        th.set_default_dtype(previous)
+
+
+def crowd_model(seed: int) -> IRRL:
+    """The design card's learner: IRRL("GNNPolicy", ResidualActionWrapper(CrowdNavEnv(...), SocialForcePolicy()))."""
+    return IRRL("GNNPolicy", ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), SocialForcePolicy()), seed=seed)
+
+
+def pendulum_model(seed: int) -> IRRL:
+    return IRRL("MlpPolicy", gym.make("Pendulum-v1"), seed=seed, policy_kwargs={"net_arch": [32, 32]})
+
+
+def max_parameter_gap(a: IRRL, b: IRRL) -> float:
+    return max(float((p - q).detach().abs().max()) for p, q in zip(a.policy.parameters(), b.policy.parameters(), strict=True))
+
+
+def assert_same_learners(separate: IRRL, batched: IRRL, tol: float) -> None:
+    assert max_parameter_gap(separate, batched) <= tol
+    for opt_a, opt_b in (
+        (separate.actor.optimizer, batched.actor.optimizer),
+        (separate.critic.optimizer, batched.critic.optimizer),
+        (separate.ent_coef_optimizer, batched.ent_coef_optimizer),
+    ):
+        assert opt_a is not None and opt_b is not None
+        for state_a, state_b in zip(opt_a.state_dict()["state"].values(), opt_b.state_dict()["state"].values(), strict=True):
+            for key in ("step", "exp_avg", "exp_avg_sq"):  # relative to the largest moment (1 at least)
+                scale = max(1.0, float(state_a[key].abs().max()))
+                assert float((state_a[key] - state_b[key]).abs().max()) <= tol * scale, key
+    assert abs(float(separate.log_ent_coef - batched.log_ent_coef)) <= tol  # type: ignore[operator]
+    td_a, td_b = separate.td_scaler.state_dict(), batched.td_scaler.state_dict()
+    assert td_a["reward"]["count"] == td_b["reward"]["count"] and td_a["return_sq"]["count"] == td_b["return_sq"]["count"]
+    assert td_a["sigma"] == pytest.approx(td_b["sigma"], rel=0.0, abs=tol)
+    assert (separate.num_timesteps, separate._n_updates, separate._episode_num) == (
+        batched.num_timesteps,
+        batched._n_updates,
+        batched._episode_num,
+    )
+    noise_a, noise_b = separate.exploration_noise, batched.exploration_noise
+    assert (noise_a is None) == (noise_b is None)
+    if noise_a is not None and noise_b is not None:
+        assert float((noise_a - noise_b).abs().max()) <= tol
+    assert [info["r"] for info in separate.ep_info_buffer] == pytest.approx([info["r"] for info in batched.ep_info_buffer])
+
+
+def test_batched_crowd_learners_match_separate_runs_in_float64(float64: None) -> None:
+    seeds, steps = [0, 1, 2, 3], 500
+    separate = [crowd_model(seed).learn(steps) for seed in seeds]
+    batched = BatchedIRRL.from_seeds(crowd_model, seeds).learn(steps)
+    assert batched.n_learners == 4
+    gaps = [max_parameter_gap(a, b) for a, b in zip(separate, batched.learners, strict=True)]
+    assert max(gaps) <= 1e-9, gaps
+    for a, b in zip(separate, batched.learners, strict=True):
+        assert_same_learners(a, b, 1e-9)
+        assert b.policy.actor.mu.weight.dtype == th.float64
+    # the learners are different: their own seeds, environments and episodes
+    assert max_parameter_gap(batched.learners[0], batched.learners[1]) > 1e-3
+    assert sum(a._episode_num for a in separate) > 4
+
+
+def test_batched_box_learners_match_separate_runs() -> None:
+    # float32 (SB3 preprocesses Box observations to float32): equal up to float32 rounding, which the updates amplify
+    seeds, steps = [5, 6], 30
+    separate = [pendulum_model(seed).learn(steps) for seed in seeds]
+    batched = BatchedIRRL.from_seeds(pendulum_model, seeds).learn(steps)
+    for a, b in zip(separate, batched.learners, strict=True):
+        assert_same_learners(a, b, 1e-3)
+
+
+def test_exported_learner_loads_and_continues_as_the_batched_one(tmp_path: Path) -> None:
+    batched = BatchedIRRL.from_seeds(crowd_model, [0, 1]).learn(120)
+    for k in range(2):
+        batched.save(k, str(tmp_path / f"seed{k}.zip"))
+    exported = batched.to_irrl(1)
+    env = ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), SocialForcePolicy())
+    loaded = IRRL.load(tmp_path / "seed1.zip", env=env)
+    assert_same_state(learner_state(exported), learner_state(loaded))
+    assert not th.equal(batched.learners[0].actor.mu.weight, loaded.actor.mu.weight)
+    exported.noise_generator = None  # both continue from torch's global generator
+    for model in (exported, loaded):
+        model._last_obs = None  # type: ignore[assignment]  # a fresh, equally seeded episode
+        model.set_random_seed(11)
+        model.learn(60, reset_num_timesteps=False)
+    after, after_loaded = learner_state(exported), learner_state(loaded)
+    assert_same_state(after, after_loaded)
+    assert after["counters"][:2] == (180, 180)
+
+
+def test_batched_learning_continues_and_stops_on_a_callback() -> None:
+    from stable_baselines3.common.callbacks import StopTrainingOnMaxEpisodes
+
+    batched = BatchedIRRL.from_seeds(pendulum_model, [0, 1, 2])
+    batched.learn(50)
+    batched.learn(30, reset_num_timesteps=False)
+    assert [m.num_timesteps for m in batched.learners] == [80, 80, 80]
+    assert [m._n_updates for m in batched.learners] == [80, 80, 80]
+    assert all(np.isfinite(p.detach().numpy()).all() for m in batched.learners for p in m.policy.parameters())
+    callbacks = [StopTrainingOnMaxEpisodes(max_episodes=1) for _ in range(3)]
+    batched.learn(None, callbacks=callbacks)  # continual: until a callback stops it (Pendulum episodes: 200 steps)
+    assert [m.num_timesteps for m in batched.learners] == [200, 200, 200]
+
+
+def test_rejects_learners_with_different_shared_options() -> None:
+    env = gym.make("Pendulum-v1")
+    learners = [IRRL("MlpPolicy", env, seed=0), IRRL("MlpPolicy", gym.make("Pendulum-v1"), seed=1, residual_penalty=0.1)]
+    with pytest.raises(ValueError, match="residual_penalty"):
+        BatchedIRRL(learners)
