@@ -73,7 +73,7 @@ def _stacked_optimizer(optimizers: Sequence[th.optim.Optimizer], params: list[th
                     raise ValueError("BatchedIRRL needs learners that have done the same number of optimizer steps")
                 entry[key] = value.clone()
             else:
-                entry[key] = th.stack([state[key] for state in states])
+                entry[key] = th.empty_like(param, memory_format=th.preserve_format).copy_(th.stack([s[key] for s in states]))
         stacked.state[param] = entry
     return stacked
 

@@ -66,9 +66,12 @@ class FastAdamStep:
         """
         :param grads: the gradient of each parameter (same order as the optimizer's parameters)
         """
-        # The fused kernel reads a gradient in its parameter's memory layout: a gradient with other strides (e.g.
-        # the transposed weight gradient of a linear layer run under torch.func.vmap) is made contiguous first.
-        grads = [g if g.is_contiguous() else g.contiguous() for g in grads]
+        # The fused kernel walks a gradient in its parameter's memory layout: a gradient with other strides (e.g.
+        # the transposed weight gradient of a linear layer run under torch.func.vmap) is copied into that layout.
+        grads = [
+            g if g.stride() == p.stride() else th.empty_like(p, memory_format=th.preserve_format).copy_(g)
+            for p, g in zip(self.params, grads, strict=True)
+        ]
         if not self.fast:
             for p, g in zip(self.params, grads, strict=True):
                 p.grad = g

@@ -253,7 +253,7 @@ class StackedModule:
         self.template = template
         names = [name for name, _ in template.named_parameters()]
         self.params: list[th.Tensor] = [
-            th.stack([dict(m.named_parameters())[name].detach() for m in modules]).requires_grad_(True) for name in names
+            th.stack([m.get_parameter(name).detach() for m in modules]).requires_grad_(True) for name in names
         ]
         self.buffer_names = list(buffer_names)
         self.buffers = [th.stack([m.get_buffer(name).detach() for m in modules]) for name in self.buffer_names]
