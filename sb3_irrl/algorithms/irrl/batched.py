@@ -53,8 +53,16 @@ def _normalizer_buffer_names(module: th.nn.Module) -> list[str]:
     ]
 
 
-def _stacked_optimizer(optimizers: Sequence[th.optim.Optimizer], params: list[th.Tensor]) -> th.optim.Optimizer:
-    """One optimizer of the same class and settings over the stacked parameters, its state stacked from the learners'."""
+def _stacked_optimizer(
+    optimizers: Sequence[th.optim.Optimizer], params: list[th.Tensor], stack: Callable[[int, list[th.Tensor]], th.Tensor]
+) -> th.optim.Optimizer:
+    """
+    One optimizer of the same class and settings over the stacked parameters, its state stacked from the learners'.
+
+    :param optimizers: the learners' optimizers
+    :param params: the stacked parameters (the optimizers' order)
+    :param stack: stacks the learners' tensors of parameter ``i`` in the layout of ``params[i]``
+    """
     first = optimizers[0]
     if len(first.param_groups) != 1:
         raise ValueError("BatchedIRRL needs optimizers with one parameter group")
@@ -73,7 +81,7 @@ def _stacked_optimizer(optimizers: Sequence[th.optim.Optimizer], params: list[th
                     raise ValueError("BatchedIRRL needs learners that have done the same number of optimizer steps")
                 entry[key] = value.clone()
             else:
-                entry[key] = th.empty_like(param, memory_format=th.preserve_format).copy_(th.stack([s[key] for s in states]))
+                entry[key] = stack(i, [state[key] for state in states])
         stacked.state[param] = entry
     return stacked
 
@@ -164,20 +172,25 @@ class BatchedIRRL:
         self._normalizer_keys = [name.rpartition(".")[2] for name in self._actor.buffer_names]
         average = first.policy.actor_average
         self._average: list[th.Tensor] = []
-        if average is not None:
+        if average is not None:  # in the actor's stacked layout (the averaging is element-wise over the two)
             self._average = [
-                th.stack([p.detach() for p in params]) for params in zip(*(m._average_params for m in learners), strict=True)
+                self._actor.stack(i, [p.detach() for p in params])
+                for i, params in enumerate(zip(*(m._average_params for m in learners), strict=True))
             ]
         self._log_ent_coef: th.Tensor | None = None
         alpha_step = None
         if first.log_ent_coef is not None:
             self._log_ent_coef = th.stack([m.log_ent_coef.detach() for m in learners]).requires_grad_(True)  # type: ignore[union-attr]
-            alpha_opt = _stacked_optimizer([m.ent_coef_optimizer for m in learners], [self._log_ent_coef])  # type: ignore[misc]
+            alpha_opt = _stacked_optimizer(
+                [m.ent_coef_optimizer for m in learners],  # type: ignore[misc]
+                [self._log_ent_coef],
+                lambda i, tensors: th.stack(tensors),
+            )
             alpha_step = FastAdamStep(alpha_opt)
         else:
             self._fixed_ent_coef = th.tensor([float(m.ent_coef_tensor.item()) for m in learners], dtype=th.float64)
-        actor_opt = _stacked_optimizer([m.actor.optimizer for m in learners], self._actor.params)
-        critic_opt = _stacked_optimizer([m.critic.optimizer for m in learners], self._critic.params)
+        actor_opt = _stacked_optimizer([m.actor.optimizer for m in learners], self._actor.params, self._actor.stack)
+        critic_opt = _stacked_optimizer([m.critic.optimizer for m in learners], self._critic.params, self._critic.stack)
         self._state = UpdateState(
             self._actor.params,
             self._critic.params,
@@ -194,25 +207,29 @@ class BatchedIRRL:
         """Write the stacked parameters, optimizer states and temperatures back into the learners."""
         state = self._state
         for k, learner in enumerate(self.learners):
-            for stacked, param in zip(self._actor.params, learner._actor_params, strict=True):
-                param.copy_(stacked[k])
-            for stacked, param in zip(self._critic.params, learner._critic_params, strict=True):
-                param.copy_(stacked[k])
-            for stacked, param in zip(self._average, learner._average_params, strict=True):
-                param.copy_(stacked[k])
-            pairs: list[tuple[th.optim.Optimizer | None, FastAdamStep | None]] = [
-                (learner.actor.optimizer, state.actor_step),
-                (learner.critic.optimizer, state.critic_step),
-                (learner.ent_coef_optimizer, state.alpha_step),
+            actor, critic = self._actor, self._critic
+            for i, (stacked, param) in enumerate(zip(actor.params, learner._actor_params, strict=True)):
+                param.copy_(actor.unstack(i, stacked, k))
+            for i, (stacked, param) in enumerate(zip(critic.params, learner._critic_params, strict=True)):
+                param.copy_(critic.unstack(i, stacked, k))
+            for i, (stacked, param) in enumerate(zip(self._average, learner._average_params, strict=True)):
+                param.copy_(actor.unstack(i, stacked, k))
+            pairs: list[tuple[th.optim.Optimizer | None, FastAdamStep | None, Callable[[int, th.Tensor, int], th.Tensor]]] = [
+                (learner.actor.optimizer, state.actor_step, actor.unstack),
+                (learner.critic.optimizer, state.critic_step, critic.unstack),
+                (learner.ent_coef_optimizer, state.alpha_step, lambda i, stacked, k: stacked[k]),
             ]
-            for optimizer, step in pairs:
+            for optimizer, step, unstack in pairs:
                 if optimizer is None or step is None:
                     continue
-                for param, stacked_param in zip(optimizer.param_groups[0]["params"], step.params, strict=True):
+                for i, (param, stacked_param) in enumerate(zip(optimizer.param_groups[0]["params"], step.params, strict=True)):
                     entry = step.optimizer.state.get(stacked_param)
                     if entry:
                         optimizer.state[param] = {
-                            key: value.clone() if key == "step" else value[k].clone() for key, value in entry.items()
+                            key: value.clone()
+                            if key == "step"
+                            else unstack(i, value, k).clone(memory_format=th.contiguous_format)
+                            for key, value in entry.items()
                         }
             if self._log_ent_coef is not None:
                 learner.log_ent_coef.copy_(self._log_ent_coef[k])  # type: ignore[union-attr]

@@ -252,8 +252,16 @@ class StackedModule:
     def __init__(self, modules: Sequence[nn.Module], template: nn.Module, buffer_names: Sequence[str] = ()) -> None:
         self.template = template
         names = [name for name, _ in template.named_parameters()]
+        # The weights of nn.Linear layers are held as (K, in, out) leaves and handed to the module as their
+        # transposed (K, out, in) views: vmap's linear backward writes the weight gradient in that layout, so the
+        # gradients of the leaves come out contiguous and the fused optimizer step needs no copy of them.
+        self.transposed: list[bool] = []
+        for name in names:
+            module_name, _, attr = name.rpartition(".")
+            self.transposed.append(attr == "weight" and isinstance(template.get_submodule(module_name), nn.Linear))
         self.params: list[th.Tensor] = [
-            th.stack([m.get_parameter(name).detach() for m in modules]).requires_grad_(True) for name in names
+            self.stack(i, [m.get_parameter(name).detach() for m in modules]).requires_grad_(True)
+            for i, name in enumerate(names)
         ]
         self.buffer_names = list(buffer_names)
         self.buffers = [th.stack([m.get_buffer(name).detach() for m in modules]) for name in self.buffer_names]
@@ -264,6 +272,25 @@ class StackedModule:
         for name in self.buffer_names:
             module_name, _, attr = name.rpartition(".")
             self._slots.append((template.get_submodule(module_name)._buffers, attr))  # type: ignore[arg-type]
+
+    def stack(self, i: int, tensors: Sequence[th.Tensor]) -> th.Tensor:
+        """
+        :param i: the parameter's index (``template.named_parameters()`` order)
+        :param tensors: one tensor per learner, shaped as the parameter (its value, or an optimizer moment)
+        :return: the stacked tensor in the layout of :attr:`params` ``[i]``
+        """
+        if self.transposed[i]:
+            return th.stack([t.t() for t in tensors])
+        return th.stack(list(tensors))
+
+    def unstack(self, i: int, stacked: th.Tensor, k: int) -> th.Tensor:
+        """
+        :param i: the parameter's index
+        :param stacked: a tensor in the layout of :attr:`params` ``[i]``
+        :param k: the learner
+        :return: learner ``k``'s slice, shaped as the parameter (a view)
+        """
+        return stacked[k].t() if self.transposed[i] else stacked[k]
 
     def call(self, method: Callable[..., th.Tensor | tuple[th.Tensor, ...]], *args: object) -> object:
         """
@@ -285,4 +312,5 @@ class StackedModule:
                 for (slot, attr), value in zip(slots, saved, strict=True):  # type: ignore[assignment]
                     slot[attr] = value
 
-        return th.func.vmap(run)([*self.params, *self.buffers], *args)
+        params = [p.transpose(1, 2) if t else p for p, t in zip(self.params, self.transposed, strict=True)]
+        return th.func.vmap(run)([*params, *self.buffers], *args)
