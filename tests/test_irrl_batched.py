@@ -51,7 +51,7 @@ def assert_same_learners(separate: IRRL, batched: IRRL, tol: float) -> None:
             for key in ("step", "exp_avg", "exp_avg_sq"):  # relative to the largest moment (1 at least)
                 scale = max(1.0, float(state_a[key].abs().max()))
                 assert float((state_a[key] - state_b[key]).abs().max()) <= tol * scale, key
-    assert abs(float(separate.log_ent_coef - batched.log_ent_coef)) <= tol  # type: ignore[operator]
+    assert abs(float((separate.log_ent_coef - batched.log_ent_coef).detach())) <= tol  # type: ignore[operator]
     td_a, td_b = separate.td_scaler.state_dict(), batched.td_scaler.state_dict()
     assert td_a["reward"]["count"] == td_b["reward"]["count"] and td_a["return_sq"]["count"] == td_b["return_sq"]["count"]
     assert td_a["sigma"] == pytest.approx(td_b["sigma"], rel=0.0, abs=tol)
