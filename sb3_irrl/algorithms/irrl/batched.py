@@ -32,7 +32,16 @@ __all__ = ["BatchedIRRL"]
 SelfBatchedIRRL = TypeVar("SelfBatchedIRRL", bound="BatchedIRRL")
 
 #: the options that the lockstep update shares between the learners (they must be equal)
-_SHARED_OPTIONS = ("critic_burn_in", "residual_penalty", "actor_averaging", "target_entropy", "noise_correlation")
+_SHARED_OPTIONS = (
+    "critic_burn_in",
+    "residual_penalty",
+    "actor_averaging",
+    "target_entropy",
+    "noise_correlation",
+    "log_std_max_final",
+)
+#: the actor's attributes that may change during learning (schedules): the forward passes read the first learner's
+_SCHEDULED_ACTOR_ATTRIBUTES = ("log_std_min", "log_std_max")
 
 
 def _stack_obs(observations: Sequence[PyTorchObs]) -> PyTorchObs:
@@ -117,7 +126,7 @@ class BatchedIRRL:
             if type(learner.policy) is not type(first.policy):
                 raise ValueError("BatchedIRRL needs learners with the same policy class")
             for option in _SHARED_OPTIONS:
-                if getattr(learner, option) != getattr(first, option):
+                if getattr(learner, option, None) != getattr(first, option, None):
                     raise ValueError(f"BatchedIRRL needs learners with the same {option}")
             if (learner.log_ent_coef is None) != (first.log_ent_coef is None):
                 raise ValueError("BatchedIRRL needs learners that all learn, or all fix, the temperature")
@@ -260,8 +269,15 @@ class BatchedIRRL:
         for name, stacked in zip(self._normalizer_keys, self._actor.buffers, strict=True):
             th.stack([normalizer._buffers[name] for normalizer in normalizers], out=stacked)  # type: ignore[union-attr,misc]
 
+    def _refresh_template(self) -> None:
+        """The actor attributes that schedules change (the learners share the progress, so the first one's)."""
+        template, actor = self._actor.template, self.learners[0].actor
+        for name in _SCHEDULED_ACTOR_ATTRIBUTES:
+            setattr(template, name, getattr(actor, name))
+
     def _act(self) -> tuple[list[np.ndarray], np.ndarray]:
         """Every learner's action (IRRL's ``_sample_action``, the actor's forward pass batched)."""
+        self._refresh_template()
         inputs = [learner._act_inputs() for learner in self.learners]
         self._refresh_normalizers()
         obs = _stack_obs([obs for obs, _ in inputs])
@@ -283,6 +299,7 @@ class BatchedIRRL:
         """One IRRL update of every learner (IRRL's ``train``, the networks batched)."""
         assert self._pending is not None
         (obs, actions, log_prob), self._pending = self._pending, None
+        self._refresh_template()  # the bootstrap sample reads the bounds after this step's schedules
         learners, first = self.learners, self.learners[0]
         inputs = [learner._update_inputs() for learner in learners]
         next_obs = _stack_obs([item[1] for item in inputs])
