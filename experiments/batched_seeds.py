@@ -1,0 +1,134 @@
+"""Many IRRL seeds in one process with :class:`~sb3_irrl.algorithms.irrl.BatchedIRRL`, each evaluated as a separate run.
+
+Every seed is the design card's learner, ``IRRL("GNNPolicy", ResidualActionWrapper(CrowdNavEnv(human_policy=p),
+SocialForcePolicy()), seed=s)``, all of them stepped in lockstep for ``--steps`` environment steps; then each seed is
+exported as a standard IRRL ``.zip`` and its final deterministic policy (the averaged actor) is evaluated on the
+first ``--final-cases`` CrowdNav test cases. Writes one JSON per seed, ``summary.json`` and ``table.md`` (per-seed
+rows, mean and standard deviation), and the wall time beside the estimate for separate runs (one separate
+learner timed for ``--probe-steps`` steps in the same process, times the number of seeds and steps).
+
+    python experiments/batched_seeds.py --seeds 0-15 --steps 2000 --final-cases 100 --out experiments/results/batched
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+from typing import Any
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-15"``, ``"0,3,7"`` or a mix (``"0-3,8"``) to a list of seeds."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        if "-" in part:
+            low, high = part.split("-")
+            seeds.extend(range(int(low), int(high) + 1))
+        elif part:
+            seeds.append(int(part))
+    return seeds
+
+
+def main() -> None:
+    import torch
+
+    from sb3_irrl import IRRL
+    from sb3_irrl.algorithms.irrl import BatchedIRRL
+    from sb3_irrl.controllers import SocialForcePolicy
+    from sb3_irrl.envs import CrowdNavEnv
+    from sb3_irrl.evaluation import evaluate_navigation
+    from sb3_irrl.wrappers import ResidualActionWrapper
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--pedestrians", default="orca", choices=["orca", "sfm"])
+    parser.add_argument("--seeds", default="0-15")
+    parser.add_argument("--steps", type=int, default=2000, help="environment steps per seed")
+    parser.add_argument("--final-cases", type=int, default=100)
+    parser.add_argument("--probe-steps", type=int, default=200, help="steps of the separate learner timed for the estimate")
+    parser.add_argument("--out", default=os.path.join("experiments", "results", "batched"))
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    seeds = parse_seeds(args.seeds)
+    os.makedirs(args.out, exist_ok=True)
+
+    def make_env() -> Any:
+        return ResidualActionWrapper(CrowdNavEnv(human_policy=args.pedestrians), SocialForcePolicy())
+
+    def make_model(seed: int) -> IRRL:
+        return IRRL("GNNPolicy", make_env(), seed=seed)
+
+    probe = make_model(seeds[0])
+    started = time.perf_counter()
+    probe.learn(args.probe_steps)
+    separate_step_s = (time.perf_counter() - started) / args.probe_steps
+    del probe
+
+    batched = BatchedIRRL.from_seeds(make_model, seeds)
+    started = time.perf_counter()
+    batched.learn(args.steps)
+    train_s = time.perf_counter() - started
+
+    eval_env = make_env()
+    rows = []
+    for k, seed in enumerate(seeds):
+        path = os.path.join(args.out, f"{args.pedestrians}_seed{seed}.zip")
+        batched.save(k, path)
+        model = IRRL.load(path, env=make_env())  # what a separate run would have saved
+        result = evaluate_navigation(model, eval_env, args.final_cases)
+        row = {
+            "seed": seed,
+            "steps": int(model.num_timesteps),
+            "episodes": int(batched.learners[k]._episode_num),
+            "success": result.success_rate,
+            "collision": result.collision_rate,
+            "timeout": result.timeout_rate,
+            "time": result.nav_time,
+            "return": result.return_,
+        }
+        rows.append(row)
+        with open(os.path.join(args.out, f"{args.pedestrians}_seed{seed}.json"), "w") as f:
+            json.dump(row, f, indent=2)
+        print(f"seed {seed:3d}: success {row['success']:.3f} collision {row['collision']:.3f} return {row['return']:.3f}")
+
+    def mean_std(key: str) -> str:
+        values = [row[key] for row in rows]
+        return f"{statistics.mean(values):.3f} ± {statistics.pstdev(values):.3f}"
+
+    lines = [
+        f"IRRL defaults, {args.pedestrians} pedestrians, {len(seeds)} seeds in one BatchedIRRL, {args.steps} steps each, "
+        f"final model on {args.final_cases} test cases",
+        "",
+        "| seed | episodes | success | collision | timeout | return |",
+        "|---|---|---|---|---|---|",
+        *(
+            f"| {r['seed']} | {r['episodes']} | {r['success']:.3f} | {r['collision']:.3f} | {r['timeout']:.3f} | "
+            f"{r['return']:.3f} |"
+            for r in rows
+        ),
+        f"| mean ± std | | {mean_std('success')} | {mean_std('collision')} | {mean_std('timeout')} | {mean_std('return')} |",
+        "",
+        f"training wall time: {train_s:.0f} s batched; separate runs estimated at "
+        f"{separate_step_s * args.steps * len(seeds):.0f} s "
+        f"({separate_step_s * 1e3:.1f} ms per step of one learner, measured in the same process)",
+    ]
+    table = "\n".join(lines)
+    print(table)
+    with open(os.path.join(args.out, "table.md"), "w") as f:
+        f.write(table + "\n")
+    summary = {
+        "seeds": seeds,
+        "steps": args.steps,
+        "rows": rows,
+        "train_s": train_s,
+        "separate_step_ms": separate_step_s * 1e3,
+        "separate_estimate_s": separate_step_s * args.steps * len(seeds),
+    }
+    with open(os.path.join(args.out, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
