@@ -3,11 +3,16 @@
 Every seed is the design card's learner, ``IRRL("GNNPolicy", ResidualActionWrapper(CrowdNavEnv(human_policy=p),
 SocialForcePolicy()), seed=s)``, all of them stepped in lockstep for ``--steps`` environment steps; then each seed is
 exported as a standard IRRL ``.zip`` and its final deterministic policy (the averaged actor) is evaluated on the
-first ``--final-cases`` CrowdNav test cases. Writes one JSON per seed, ``summary.json`` and ``table.md`` (per-seed
-rows, mean and standard deviation), and the wall time beside the estimate for separate runs (one separate
-learner timed for ``--probe-steps`` steps in the same process, times the number of seeds and steps).
+first ``--final-cases`` CrowdNav test cases. ``--hyperparams`` (JSON) adds IRRL constructor arguments to every
+seed; ``--every K`` draws each seed's learning curve (the first 100 test cases every K of its training episodes).
+Writes one JSON per seed (``experiments/defaults_check.py``'s format, so ``defaults_check.py --summarize`` draws
+the table and the curves), ``summary.json`` and ``table.md`` (per-seed rows, mean and standard deviation), and the
+wall time beside the estimate for separate runs (one separate learner timed for ``--probe-steps`` steps in the
+same process, times the number of seeds and steps).
 
     python experiments/batched_seeds.py --seeds 0-15 --steps 2000 --final-cases 100 --out experiments/results/batched
+    python experiments/batched_seeds.py --human-policy sfm --seeds 0-3 --steps 30000 --final-cases 500 --every 100 \
+        --hyperparams '{"critic_burn_in": 10000}' --out experiments/results/irrl_burn_in
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ def parse_seeds(text: str) -> list[int]:
 
 def main() -> None:
     import torch
+    from stable_baselines3.common.callbacks import BaseCallback
 
     from sb3_irrl import IRRL
     from sb3_irrl.algorithms.irrl import BatchedIRRL
@@ -43,22 +49,25 @@ def main() -> None:
     from sb3_irrl.wrappers import ResidualActionWrapper
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--pedestrians", default="orca", choices=["orca", "sfm"])
+    parser.add_argument("--human-policy", default="orca", choices=["orca", "sfm"])
     parser.add_argument("--seeds", default="0-15")
     parser.add_argument("--steps", type=int, default=2000, help="environment steps per seed")
     parser.add_argument("--final-cases", type=int, default=100)
     parser.add_argument("--probe-steps", type=int, default=200, help="steps of the separate learner timed for the estimate")
+    parser.add_argument("--hyperparams", default="{}", help="JSON IRRL constructor arguments added to every seed")
+    parser.add_argument("--every", type=int, default=0, help="curve point every K training episodes (0: none)")
     parser.add_argument("--out", default=os.path.join("experiments", "results", "batched"))
     args = parser.parse_args()
+    hyperparams: dict[str, Any] = json.loads(args.hyperparams)
     torch.set_num_threads(1)
     seeds = parse_seeds(args.seeds)
     os.makedirs(args.out, exist_ok=True)
 
     def make_env() -> Any:
-        return ResidualActionWrapper(CrowdNavEnv(human_policy=args.pedestrians), SocialForcePolicy())
+        return ResidualActionWrapper(CrowdNavEnv(human_policy=args.human_policy), SocialForcePolicy())
 
     def make_model(seed: int) -> IRRL:
-        return IRRL("GNNPolicy", make_env(), seed=seed)
+        return IRRL("GNNPolicy", make_env(), seed=seed, **hyperparams)
 
     probe = make_model(seeds[0])
     started = time.perf_counter()
@@ -67,14 +76,49 @@ def main() -> None:
     del probe
 
     batched = BatchedIRRL.from_seeds(make_model, seeds)
-    started = time.perf_counter()
-    batched.learn(args.steps)
-    train_s = time.perf_counter() - started
-
     eval_env = make_env()
+    curves: list[list[dict[str, Any]]] = [[] for _ in seeds]
+
+    def point(k: int, episode: int) -> None:
+        model = batched.learners[k]
+        result = evaluate_navigation(model, eval_env, 100)
+        curves[k].append(
+            {
+                "episode": episode,
+                "steps": int(model.num_timesteps),
+                "success": result.success_rate,
+                "collision": result.collision_rate,
+                "timeout": result.timeout_rate,
+                "time": result.nav_time,
+                "return": result.return_,
+            }
+        )
+        print(f"[seed {seeds[k]}] episode {episode:5d} success {result.success_rate:.2f}", flush=True)
+
+    class Curve(BaseCallback):
+        def __init__(self, k: int) -> None:
+            super().__init__()
+            self.k, self.episodes = k, 0
+
+        def _on_step(self) -> bool:
+            if self.locals["dones"][0]:
+                self.episodes += 1
+                if self.episodes % args.every == 0:
+                    batched.sync()  # the learner's own networks, before it is evaluated
+                    point(self.k, self.episodes)
+            return True
+
+    callbacks: list[Any] | None = None
+    if args.every > 0:
+        for k in range(len(seeds)):
+            point(k, 0)
+        callbacks = [Curve(k) for k in range(len(seeds))]
+    started = time.perf_counter()
+    batched.learn(args.steps, callbacks=callbacks)
+    train_s = time.perf_counter() - started
     rows = []
     for k, seed in enumerate(seeds):
-        path = os.path.join(args.out, f"{args.pedestrians}_seed{seed}.zip")
+        path = os.path.join(args.out, f"{args.human_policy}_seed{seed}.zip")
         batched.save(k, path)
         model = IRRL.load(path, env=make_env())  # what a separate run would have saved
         result = evaluate_navigation(model, eval_env, args.final_cases)
@@ -89,8 +133,19 @@ def main() -> None:
             "return": result.return_,
         }
         rows.append(row)
-        with open(os.path.join(args.out, f"{args.pedestrians}_seed{seed}.json"), "w") as f:
-            json.dump(row, f, indent=2)
+        final = {key: row[key] for key in ("success", "collision", "timeout", "time", "return")}
+        record = {
+            "human_policy": args.human_policy,
+            "seed": seed,
+            "steps": row["steps"],
+            "episodes": row["episodes"],
+            "minutes": train_s / 60.0,
+            "hyperparams": hyperparams,
+            "curve": curves[k],
+            "final": final,
+        }
+        with open(os.path.join(args.out, f"{args.human_policy}_seed{seed}.json"), "w") as f:
+            json.dump(record, f, indent=1)
         print(f"seed {seed:3d}: success {row['success']:.3f} collision {row['collision']:.3f} return {row['return']:.3f}")
 
     def mean_std(key: str) -> str:
@@ -98,7 +153,8 @@ def main() -> None:
         return f"{statistics.mean(values):.3f} ± {statistics.pstdev(values):.3f}"
 
     lines = [
-        f"IRRL defaults, {args.pedestrians} pedestrians, {len(seeds)} seeds in one BatchedIRRL, {args.steps} steps each, "
+        f"IRRL defaults{' + ' + args.hyperparams if hyperparams else ''}, {args.human_policy} pedestrians, "
+        f"{len(seeds)} seeds in one BatchedIRRL, {args.steps} steps each, "
         f"final model on {args.final_cases} test cases",
         "",
         "| seed | episodes | success | collision | timeout | return |",
