@@ -351,7 +351,7 @@ class IRRL(OffPolicyAlgorithm):
             return state_dicts, ["log_ent_coef"]
         return state_dicts, ["ent_coef_tensor"]
 
-    # ---------------------------------------------------------------------------------------------- helpers
+    # ---------------------------------------------------------------------------------------------- internals
     def _obs_to_tensor(self, obs: np.ndarray | dict[str, np.ndarray]) -> PyTorchObs:
         # A copy: the tensor is saved in the autograd graph until the update, and the array may be reused.
         dtype = self._obs_float_dtype
