@@ -430,16 +430,18 @@ class QCritic(BaseModel):
         :param actions: ``[-1, 1]`` actions ``(batch, action_dim)``
         :return: Q-values ``(batch, 1)``
         """
-        executed = self.action_input(obs, actions)
+        # the executed action only where it is read: the lookahead, or the critic's action input
+        executed = None if self.residual_input and self.lookahead_dt is None else self.action_input(obs, actions)
         if self.lookahead_dt is not None:
             obs = self.propagate(obs, executed)  # type: ignore[arg-type]
         if self.obs_normalizer is not None:
             obs = self.obs_normalizer(obs)
         features = self.extract_features(obs, self.features_extractor)
         if self.residual_input:
-            latent = self.latent_q(th.cat((features, obs[self.base_action_key], actions), dim=-1))  # type: ignore[index]
+            action_part = th.cat((obs[self.base_action_key], actions), dim=-1)  # type: ignore[index]
         else:
-            latent = self.latent_q(th.cat((features, executed), dim=-1))
+            action_part = executed  # type: ignore[assignment]
+        latent = self.latent_q(th.cat((features, action_part), dim=-1))
         if self.penultimate_normalization:
             latent = penultimate_normalize(latent)
         return self.q(latent)
