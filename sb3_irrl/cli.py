@@ -27,7 +27,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from sb3_irrl.envs.task import HUMAN_POLICIES, HUMAN_POLICY_LABELS, add_human_policy_option
-from sb3_irrl.evaluation import _COLUMNS, PAPER_COLUMNS, NavigationMetrics, evaluate_navigation, format_table
+from sb3_irrl.evaluation import PAPER_COLUMNS, TABLE_COLUMNS, NavigationMetrics, evaluate_navigation, format_table
 
 #: Controller key -> (table label, "module:Class").
 CONTROLLERS: dict[str, tuple[str, str]] = {
@@ -94,7 +94,7 @@ def _add_baselines_parser(subparsers: Any) -> None:
     )
     parser.add_argument("--format", choices=["markdown", "csv"], default="markdown")
     parser.add_argument(
-        "--columns", nargs="+", choices=list(_COLUMNS), default=list(PAPER_COLUMNS), help="Markdown columns per crowd"
+        "--columns", nargs="+", choices=list(TABLE_COLUMNS), default=list(PAPER_COLUMNS), help="Markdown columns per crowd"
     )
     parser.add_argument("--output", help="also write the table to this file")
     parser.add_argument("--json", help="write every run's metrics to this JSON file")

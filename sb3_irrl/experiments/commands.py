@@ -254,7 +254,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
 def add_evaluate_parser(subparsers: Any) -> None:
     """Add ``sb3-irrl evaluate``."""
-    from sb3_irrl.evaluation import _COLUMNS
+    from sb3_irrl.evaluation import TABLE_COLUMNS
 
     parser = subparsers.add_parser(
         "evaluate",
@@ -273,7 +273,7 @@ def add_evaluate_parser(subparsers: Any) -> None:
     parser.add_argument("--config", default=None, help="zoo YAML file (default: the run's)")
     parser.add_argument("--wrapper-kwargs", type=_json_dict, default=None, help="JSON residual-wrapper arguments")
     parser.add_argument("--format", choices=["markdown", "csv"], default="markdown")
-    parser.add_argument("--columns", nargs="+", choices=list(_COLUMNS), default=None)
+    parser.add_argument("--columns", nargs="+", choices=list(TABLE_COLUMNS), default=None)
     parser.add_argument("--json", default=None, help="also write the metrics to this JSON file")
     parser.set_defaults(func=run_evaluate)
 
