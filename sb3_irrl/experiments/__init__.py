@@ -12,7 +12,8 @@
 * :mod:`~sb3_irrl.experiments.plots`: figures
 * :mod:`~sb3_irrl.experiments.online`: evaluate, learn with IRRL, evaluate again on the robot
   (:mod:`~sb3_irrl.experiments.online_log`: its files and Table II)
-* :mod:`~sb3_irrl.experiments.commands`: the command-line sub-commands
+* :mod:`~sb3_irrl.experiments.commands`: the command-line sub-commands (:mod:`~sb3_irrl.experiments.options`: the
+  options they share and the checks of path arguments)
 
 Nothing heavy is imported here (the command line must start fast); import the submodules. See docs/experiments.md.
 """

@@ -1,4 +1,5 @@
-"""The ``sb3-irrl train / evaluate / benchmark / plot`` sub-commands (parsers and handlers).
+"""The ``sb3-irrl train / evaluate / benchmark / plot`` sub-commands (parsers and handlers; the options they share
+are in :mod:`~sb3_irrl.experiments.options`).
 
 Only the standard library is imported here: torch, SB3 and matplotlib are imported when a command runs, so that
 ``sb3-irrl --help`` stays fast.
@@ -7,13 +8,24 @@ Only the standard library is imported here: torch, SB3 and matplotlib are import
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from typing import Any
 
 from sb3_irrl.envs.task import DEFAULT_HUMAN_POLICY, HUMAN_POLICY_LABELS, add_human_policy_option
 from sb3_irrl.experiments.methods import METHODS
+from sb3_irrl.experiments.options import (
+    BENCHMARK_DEFAULTS,
+    QUICK_PRESET,
+    add_budget_arguments,
+    budget_settings,
+    check_input_file,
+    check_output_file,
+    check_output_folder,
+    defaults_text,
+    json_dict,
+    positive_int,
+)
 
 __all__ = [
     "BENCHMARK_DEFAULTS",
@@ -24,89 +36,11 @@ __all__ = [
     "add_train_parser",
 ]
 
-#: Budgets of ``sb3-irrl benchmark`` (and ``train``) when not given.
-BENCHMARK_DEFAULTS: dict[str, Any] = {
-    "seeds": [0, 1, 2],
-    "episodes": 1000,
-    "eval_every": 100,
-    "eval_episodes": 100,
-    "final_episodes": 500,
-    "out": os.path.join("results", "benchmark"),
-}
-#: ``--quick``: tiny budgets that still produce every table and figure (a few minutes on 2 cores).
-QUICK_PRESET: dict[str, Any] = {
-    "seeds": [0, 1],
-    "episodes": 6,
-    "eval_every": 2,
-    "eval_episodes": 5,
-    "final_episodes": 10,
-    "out": os.path.join("results", "benchmark_quick"),
-}
 
-
-def _json_dict(text: str) -> dict[str, Any]:
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise argparse.ArgumentTypeError(f"not valid JSON ({error}): {text!r}") from error
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError(f"expected a JSON object such as '{{\"learning_rate\": 0.001}}', got {text!r}")
-    return value
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from error
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
-
-
-def _add_budget_arguments(parser: argparse.ArgumentParser, defaults_text: str) -> None:
-    group = parser.add_argument_group("budget", defaults_text)
-    group.add_argument("--episodes", type=_positive, default=None, help="training episodes per run")
-    group.add_argument("--eval-every", type=_positive, default=None, help="evaluate every K training episodes")
-    group.add_argument("--eval-episodes", type=_positive, default=None, help="test cases per curve point")
-    group.add_argument("--final-episodes", type=_positive, default=None, help="test cases of the final evaluation")
-    group.add_argument(
-        "--select-best", action="store_true", help="also evaluate on validation cases and keep the best model (reported too)"
-    )
-    group.add_argument(
-        "--val-episodes", type=_positive, default=None, help="validation cases per point (default: --eval-episodes)"
-    )
-    group.add_argument("--checkpoint-every", type=_positive, default=1, help="checkpoint every N evaluations (default 1)")
-    hyper = parser.add_argument_group("hyperparameters (default: the packaged rl-zoo3 files, zoo_configs/<algo>.yml)")
-    hyper.add_argument("--config", default=None, help="a zoo YAML file to read instead of the packaged one")
-    hyper.add_argument("--hyperparams", type=_json_dict, default={}, help="JSON constructor arguments replacing the config's")
-    hyper.add_argument(
-        "--wrapper-kwargs", type=_json_dict, default={}, help="JSON residual-wrapper arguments, e.g. residual_scale"
-    )
-    parser.add_argument("--tensorboard", action="store_true", help="TensorBoard logs in <run dir>/tb")
-
-
-def _budget(args: argparse.Namespace, preset: dict[str, Any]) -> dict[str, Any]:
-    return {
-        "episodes": args.episodes or preset["episodes"],
-        "eval_every": args.eval_every or preset["eval_every"],
-        "eval_episodes": args.eval_episodes or preset["eval_episodes"],
-        "final_episodes": args.final_episodes or preset["final_episodes"],
-        "select_best": args.select_best,
-        "val_episodes": args.val_episodes,
-        "checkpoint_every": args.checkpoint_every,
-        "config": args.config,
-        "hyperparams": dict(args.hyperparams),
-        "wrapper_kwargs": dict(args.wrapper_kwargs),
-        "tensorboard": args.tensorboard,
-    }
-
-
-def _defaults_text(preset: dict[str, Any]) -> str:
-    return (
-        f"defaults: {preset['episodes']} episodes, evaluation every {preset['eval_every']} on {preset['eval_episodes']} "
-        f"test cases, final evaluation on {preset['final_episodes']}"
-    )
+def _check_run_paths(out: str, config: str | None) -> None:
+    check_output_folder(out, "--out")
+    if config is not None:
+        check_input_file(config, "--config")
 
 
 def _final_table(record: dict[str, Any], base: dict[str, Any] | None = None) -> str:
@@ -128,15 +62,17 @@ def run_train(args: argparse.Namespace) -> int:
     """One run (the ``train`` sub-command)."""
     from sb3_irrl.experiments.runner import RunInterrupted, RunSpec, run_experiment
 
+    out = args.out or BENCHMARK_DEFAULTS["out"]
+    _check_run_paths(out, args.config)
     progress_bar = sys.stderr.isatty() if args.progress_bar is None else args.progress_bar
     spec = RunSpec(
         method=args.method,
         human_policy=args.human_policy,
         seed=args.seed,
-        out=args.out or BENCHMARK_DEFAULTS["out"],
+        out=out,
         progress_bar=progress_bar,
         verbose=0 if args.quiet else 1,
-        **_budget(args, BENCHMARK_DEFAULTS),
+        **budget_settings(args, BENCHMARK_DEFAULTS),
     )
     try:
         record = run_experiment(spec, force=args.force)
@@ -180,7 +116,7 @@ def add_train_parser(subparsers: Any) -> None:
     add_human_policy_option(parser)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None, help=f"output root (default {BENCHMARK_DEFAULTS['out']})")
-    _add_budget_arguments(parser, _defaults_text(BENCHMARK_DEFAULTS))
+    add_budget_arguments(parser, defaults_text(BENCHMARK_DEFAULTS))
     parser.add_argument(
         "--progress-bar",
         action=argparse.BooleanOptionalAction,
@@ -207,6 +143,10 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from sb3_irrl.experiments.methods import build_envs, check_method, load_model
     from sb3_irrl.experiments.runner import read_json, write_json
 
+    if args.config is not None:
+        check_input_file(args.config, "--config")
+    if args.json is not None:
+        check_output_file(args.json, "--json")
     record: dict[str, Any] | None = None
     if args.model is not None:
         if not os.path.isfile(args.model):
@@ -267,11 +207,11 @@ def add_evaluate_parser(subparsers: Any) -> None:
     parser.add_argument("model", nargs="?", default=None, help="a model.zip written by train/benchmark")
     parser.add_argument("--method", choices=list(METHODS), default=None, help="the method (default: from run.json)")
     add_human_policy_option(parser, many=True, default=None)
-    parser.add_argument("--episodes", type=_positive, default=500, help="number of cases (default 500)")
+    parser.add_argument("--episodes", type=positive_int, default=500, help="number of cases (default 500)")
     parser.add_argument("--first-case", type=int, default=0)
     parser.add_argument("--phase", choices=["test", "val"], default="test", help="CrowdNav case set (default test)")
     parser.add_argument("--config", default=None, help="zoo YAML file (default: the run's)")
-    parser.add_argument("--wrapper-kwargs", type=_json_dict, default=None, help="JSON residual-wrapper arguments")
+    parser.add_argument("--wrapper-kwargs", type=json_dict, default=None, help="JSON residual-wrapper arguments")
     parser.add_argument("--format", choices=["markdown", "csv"], default="markdown")
     parser.add_argument("--columns", nargs="+", choices=list(TABLE_COLUMNS), default=None)
     parser.add_argument("--json", default=None, help="also write the metrics to this JSON file")
@@ -297,13 +237,14 @@ def run_benchmark(args: argparse.Namespace) -> int:
 
     preset = QUICK_PRESET if args.quick else BENCHMARK_DEFAULTS
     out = args.out or preset["out"]
+    _check_run_paths(out, args.config)
     specs = grid_specs(
         args.methods,
         args.human_policy,
         args.seeds if args.seeds is not None else preset["seeds"],
         out=out,
         verbose=1,
-        **_budget(args, preset),
+        **budget_settings(args, preset),
     )
     try:
         result = run_grid(
@@ -359,11 +300,11 @@ def add_benchmark_parser(subparsers: Any) -> None:
     )
     parser.add_argument("--out", default=None, help=f"output folder (default {BENCHMARK_DEFAULTS['out']})")
     parser.add_argument(
-        "--jobs", type=_positive, default=max(1, len(os.sched_getaffinity(0))), help="parallel runs (default: CPUs)"
+        "--jobs", type=positive_int, default=max(1, len(os.sched_getaffinity(0))), help="parallel runs (default: CPUs)"
     )
     parser.add_argument("--backend", choices=["process", "ray"], default="process")
     parser.add_argument("--ray-address", default=None, help="an existing Ray cluster (default: start a local instance)")
-    _add_budget_arguments(parser, _defaults_text(BENCHMARK_DEFAULTS) + f", seeds {BENCHMARK_DEFAULTS['seeds']}")
+    add_budget_arguments(parser, defaults_text(BENCHMARK_DEFAULTS) + f", seeds {BENCHMARK_DEFAULTS['seeds']}")
     parser.add_argument("--no-plots", action="store_true", help="tables only")
     parser.add_argument("--no-trajectories", action="store_true", help="no trajectory figures")
     parser.add_argument("--no-progress-bar", action="store_true")
@@ -377,10 +318,14 @@ def run_plot(args: argparse.Namespace) -> int:
     from sb3_irrl.experiments.plots import make_figures
     from sb3_irrl.experiments.report import load_runs, write_tables
 
+    figures = args.out or os.path.join(args.folder, "figures")
+    check_output_folder(figures, "--out" if args.out else "FOLDER")
+    if args.tables:
+        check_output_folder(args.folder, "FOLDER")
     records = load_runs(args.folder)
     if not records:
         raise ValueError(f"no finished runs (runs/<human_policy>/<method>/seed<k>/run.json) under {args.folder!r}")
-    paths = make_figures(records, args.out or os.path.join(args.folder, "figures"), trajectories=not args.no_trajectories)
+    paths = make_figures(records, figures, trajectories=not args.no_trajectories)
     if args.tables:
         paths += list(write_tables(records, args.folder).values())
     print("wrote " + ", ".join(paths))
