@@ -46,7 +46,11 @@ def _make_controller(key: str, time_step: float, v_pref: float) -> Any:
 def run_baselines(args: argparse.Namespace) -> int:
     """Evaluate the base controllers and print the table (the ``baselines`` sub-command)."""
     from sb3_irrl.envs import CrowdNavEnv
+    from sb3_irrl.experiments.options import check_output_file
 
+    for path, option in ((args.output, "--output"), (args.json, "--json")):
+        if path:
+            check_output_file(path, option)
     rows: dict[str, dict[str, NavigationMetrics]] = {}
     dump: list[dict[str, Any]] = []
     for controller in args.controllers:
@@ -156,9 +160,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except ValueError as error:  # bad input found once the command runs: a message, not a traceback
-        if getattr(args, "command", None) in ("train", "evaluate", "benchmark", "plot"):
-            parser.exit(2, f"sb3-irrl {args.command}: error: {error}\n")
-        raise
+        parser.exit(2, f"sb3-irrl {args.command}: error: {error}\n")
 
 
 if __name__ == "__main__":

@@ -288,6 +288,12 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _run_from_args(args: argparse.Namespace) -> int:
+    from sb3_irrl.experiments.options import check_input_file, check_output_folder
+
+    check_input_file(args.model, "--model")
+    if args.config is not None:
+        check_input_file(args.config, "--config")
+    check_output_folder(args.out, "--out")
     settings = OnlineSettings(
         model=args.model,
         out_dir=args.out,
