@@ -28,6 +28,16 @@ LAYERS = {
 ALIASES = {"sb3_irrl.policies.actor_critic"}
 #: The robot bridge needs only the task and the shared code.
 ROBOT_MAY_IMPORT = {"common", "envs", "robot"}
+#: Lines a module may have: a longer one is split by concern.
+MAX_LINES = 400
+#: Modules over :data:`MAX_LINES` that hold one concern (and the concern): what they hold does not split further.
+ONE_CONCERN = {
+    "algorithms/irrl/irrl.py": "the IRRL algorithm: its collection loop, update and save/load hooks",
+    "algorithms/irrl/actor_critic.py": "IRRL's actor and critic networks",
+    "algorithms/irrl/batched.py": "K IRRL learners stepped as one",
+    "envs/crowd_nav.py": "the simulator's reset, step and observation (sampling, crowd models, rendering apart)",
+    "robot/ros_env.py": "the robot as a gymnasium environment (node, I/O, motions, recorder apart)",
+}
 
 
 def _modules() -> list[tuple[str, Path]]:
@@ -75,6 +85,15 @@ def test_no_import_from_a_lower_layer_to_a_higher_one() -> None:
     assert not wrong, "\n".join(wrong)
 
 
+def test_no_long_module_mixes_concerns() -> None:
+    long = {}
+    for _, path in _modules():
+        lines = len(path.read_text(encoding="utf-8").splitlines())
+        if lines > MAX_LINES and path.relative_to(PACKAGE).as_posix() not in ONE_CONCERN:
+            long[path.relative_to(PACKAGE).as_posix()] = lines
+    assert not long, f"modules over {MAX_LINES} lines: split them by concern (or list them in ONE_CONCERN): {long}"
+
+
 def test_no_sub_package_imports_a_siblings_internals() -> None:
     """``sb3_irrl.P.X.*`` may use ``sb3_irrl.P.Y`` (its package, public names) but not ``sb3_irrl.P.Y.module``."""
     wrong = []
@@ -109,6 +128,18 @@ def test_old_import_paths_still_work() -> None:
     assert actor_critic.QCritic is QCritic and actor_critic.SquashedGaussianActor is SquashedGaussianActor
     assert LatestTransitionMixin is Moved and ZooPolicy is GNNActorCriticPolicy
     assert ZooPPO.policy_aliases["GNNPolicy"] is GNNActorCriticPolicy and callable(load_hyperparams)
+
+
+def test_split_modules_keep_their_import_paths() -> None:
+    from sb3_irrl import evaluation
+    from sb3_irrl.evaluation import metrics, rollout, tables
+    from sb3_irrl.experiments import commands, options, runner, spec
+
+    assert evaluation.EpisodeRecord is metrics.EpisodeRecord and evaluation.NavigationMetrics is metrics.NavigationMetrics
+    assert evaluation.evaluate_navigation is rollout.evaluate_navigation and evaluation.format_table is tables.format_table
+    assert evaluation._COLUMNS is tables.TABLE_COLUMNS and evaluation.PAPER_COLUMNS is tables.PAPER_COLUMNS
+    assert commands.BENCHMARK_DEFAULTS is options.BENCHMARK_DEFAULTS and commands.QUICK_PRESET is options.QUICK_PRESET
+    assert runner.RunSpec is spec.RunSpec and callable(runner.run_experiment) and callable(runner.main)
 
 
 def test_a_saved_model_of_the_current_format_loads() -> None:
