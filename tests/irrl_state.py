@@ -23,6 +23,7 @@ def learner_state(model: IRRL) -> dict[str, Any]:
     state["log_alpha"] = model.log_ent_coef.detach().clone()  # type: ignore[union-attr]
     state["td"] = model.td_scaler.state_dict()
     state["noise"] = None if model.exploration_noise is None else model.exploration_noise.clone()
+    state["residual_mean"] = None if model.residual_mean is None else model.residual_mean.clone()
     state["counters"] = (model.num_timesteps, model._n_updates, model.episode_return)
     return state
 

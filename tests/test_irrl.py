@@ -145,6 +145,7 @@ def reference_gradients(
     sigma: float,
     target_entropy: float,
     residual_penalty: float = 0.0,
+    residual_center: np.ndarray | None = None,
 ) -> tuple[dict[str, th.Tensor], dict[str, th.Tensor], float, np.ndarray]:
     """Algorithm 1 of the paper for one transition, in float64, written independently of the package."""
     actor_p = {k: v.detach().double().requires_grad_(True) for k, v in actor_p.items()}
@@ -164,7 +165,8 @@ def reference_gradients(
     mask = 0.0 if terminated else 1.0
     delta = reward + GAMMA * mask * bootstrap - ref_critic(critic_p, s, action.detach())
     critic_loss = (delta / sigma) ** 2
-    actor_loss = alpha * log_prob - ref_critic(critic_p, s, action) + residual_penalty * (action**2).sum()
+    center = th.zeros(1, 2, dtype=th.float64) if residual_center is None else th.as_tensor(residual_center).double()
+    actor_loss = alpha * log_prob - ref_critic(critic_p, s, action) + residual_penalty * ((action - center) ** 2).sum()
     critic_grads = th.autograd.grad(critic_loss, list(critic_p.values()))
     actor_grads = th.autograd.grad(actor_loss, list(actor_p.values()))
     # d/d(log alpha) of alpha * (-log pi - H) with the bracket detached
@@ -182,20 +184,23 @@ def _params(module: th.nn.Module) -> dict[str, th.Tensor]:
 
 
 @pytest.mark.parametrize(
-    "case, n_before, residual_penalty",
+    "case, n_before, residual_penalty, mean_rate",
     [
-        ("continuing", 0, 0.0),
-        ("terminated", 0, 0.0),
-        ("truncated", 0, 0.0),
-        ("continuing", 7, 0.0),
-        ("terminated", 8, 0.0),
-        ("truncated", 6, 0.0),
+        ("continuing", 0, 0.0, 0.0),
+        ("terminated", 0, 0.0, 0.0),
+        ("truncated", 0, 0.0, 0.0),
+        ("continuing", 7, 0.0, 0.0),
+        ("terminated", 8, 0.0, 0.0),
+        ("truncated", 6, 0.0, 0.0),
         # the optional L2 pull of the residual toward the base (not in the paper): lambda * ||a||^2 in the actor loss
-        ("continuing", 7, 0.7),
-        ("terminated", 0, 0.7),
+        ("continuing", 7, 0.7, 0.0),
+        ("terminated", 0, 0.7, 0.0),
+        # the pull toward the running mean m of the executed samples instead: lambda * ||a - m||^2
+        ("continuing", 7, 0.7, 0.3),
+        ("terminated", 8, 0.7, 0.3),
     ],
 )
-def test_one_update_matches_the_paper_equations(case: str, n_before: int, residual_penalty: float) -> None:
+def test_one_update_matches_the_paper_equations(case: str, n_before: int, residual_penalty: float, mean_rate: float) -> None:
     # episodes of 3 steps ending by termination, or by truncation (time limit), or neither (long episodes)
     env = {
         "continuing": lambda: toy(max_steps=100, terminate_after=3 if n_before else None),
@@ -210,6 +215,7 @@ def test_one_update_matches_the_paper_equations(case: str, n_before: int, residu
         ent_coef="auto_0.3",
         seed=4,
         residual_penalty=residual_penalty,
+        residual_penalty_mean_rate=mean_rate,
         policy_kwargs={"net_arch": [8, 6], "optimizer_class": th.optim.SGD, "log_std_init": -0.5},
         **SGD_RATES,  # type: ignore[arg-type]
     )
@@ -219,6 +225,9 @@ def test_one_update_matches_the_paper_equations(case: str, n_before: int, residu
     actor_before, critic_before = _params(model.actor), _params(model.critic)
     assert model.log_ent_coef is not None
     log_alpha_before = float(model.log_ent_coef.item())
+    center = None if model.residual_mean is None else model.residual_mean.detach().numpy().copy()
+    if mean_rate and n_before:  # m is the running mean of the samples executed so far
+        assert center is not None and np.abs(center).max() > 1e-3
     rng_state = th.get_rng_state()
     model.learn(1, callback=recorder, reset_num_timesteps=n_before == 0)
     th.set_rng_state(rng_state)
@@ -247,8 +256,15 @@ def test_one_update_matches_the_paper_equations(case: str, n_before: int, residu
         sigma=sigma,
         target_entropy=-2.0,
         residual_penalty=residual_penalty,
+        residual_center=center,
     )
     np.testing.assert_allclose(buffer.actions[0, 0], action[0], rtol=1e-5, atol=1e-6)  # the executed sample
+    if mean_rate:  # m <- m + beta (a - m) after the update
+        expected = (1.0 - mean_rate) * (np.zeros((1, 2)) if center is None else center) + mean_rate * action
+        assert model.residual_mean is not None
+        np.testing.assert_allclose(model.residual_mean.numpy(), expected, rtol=1e-5, atol=1e-7)
+    else:
+        assert model.residual_mean is None
     if residual_penalty:  # the penalty's share of the actor step is far above the tolerance below
         without, *_ = reference_gradients(
             actor_before, critic_before, log_alpha_before, buffer.observations[0, 0], buffer.next_observations[0, 0],
@@ -490,6 +506,12 @@ def test_critic_burn_in_freezes_actor_and_temperature_only() -> None:
 def test_rejects_a_bad_residual_penalty(bad: float) -> None:
     with pytest.raises(ValueError, match="residual_penalty"):
         IRRL("MlpPolicy", toy(), residual_penalty=bad)
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan")])
+def test_rejects_a_bad_residual_penalty_mean_rate(bad: float) -> None:
+    with pytest.raises(ValueError, match="residual_penalty_mean_rate"):
+        IRRL("MlpPolicy", toy(), residual_penalty=0.1, residual_penalty_mean_rate=bad)
 
 
 def test_rejects_several_envs() -> None:

@@ -2,6 +2,7 @@
 
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -26,9 +27,10 @@ def float64() -> Iterator[None]:
         th.set_default_dtype(previous)
 
 
-def crowd_model(seed: int) -> IRRL:
+def crowd_model(seed: int, **kwargs: Any) -> IRRL:
     """The design card's learner: IRRL("GNNPolicy", ResidualActionWrapper(CrowdNavEnv(...), SocialForcePolicy()))."""
-    return IRRL("GNNPolicy", ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), SocialForcePolicy()), seed=seed)
+    env = ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), SocialForcePolicy())
+    return IRRL("GNNPolicy", env, seed=seed, **kwargs)
 
 
 def pendulum_model(seed: int) -> IRRL:
@@ -80,6 +82,26 @@ def test_batched_crowd_learners_match_separate_runs_in_float64(float64: None) ->
     # the learners are different: their own seeds, environments and episodes
     assert max_parameter_gap(batched.learners[0], batched.learners[1]) > 1e-3
     assert sum(a._episode_num for a in separate) > 4
+
+
+def test_batched_residual_mean_matches_separate_runs_and_is_saved(float64: None, tmp_path: Path) -> None:
+    # the penalty toward the running mean of the residual: one more piece of learner state, stacked and exported
+    def make(seed: int) -> IRRL:
+        return crowd_model(seed, residual_penalty=0.05, residual_penalty_mean_rate=0.01)
+
+    seeds, steps = [0, 1], 200
+    separate = [make(seed).learn(steps) for seed in seeds]
+    batched = BatchedIRRL.from_seeds(make, seeds).learn(steps)
+    for a, b in zip(separate, batched.learners, strict=True):
+        assert_same_learners(a, b, 1e-9)
+        assert a.residual_mean is not None and b.residual_mean is not None
+        assert float(a.residual_mean.abs().max()) > 1e-4
+        assert float((a.residual_mean - b.residual_mean).abs().max()) <= 1e-12
+    batched.save(1, str(tmp_path / "seed1.zip"))
+    env = ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), SocialForcePolicy())
+    loaded = IRRL.load(tmp_path / "seed1.zip", env=env)
+    assert loaded.residual_penalty_mean_rate == 0.01
+    assert_same_state(learner_state(batched.to_irrl(1)), learner_state(loaded))
 
 
 def test_batched_box_learners_match_separate_runs() -> None:

@@ -35,6 +35,7 @@ SelfBatchedIRRL = TypeVar("SelfBatchedIRRL", bound="BatchedIRRL")
 _SHARED_OPTIONS = (
     "critic_burn_in",
     "residual_penalty",
+    "residual_penalty_mean_rate",
     "actor_averaging",
     "target_entropy",
     "noise_correlation",
@@ -186,6 +187,13 @@ class BatchedIRRL:
                 self._actor.stack(i, [p.detach() for p in params])
                 for i, params in enumerate(zip(*(m._average_params for m in learners), strict=True))
             ]
+        self._residual_mean: th.Tensor | None = None
+        if first.residual_penalty_mean_rate > 0.0:
+            dtype = self._actor.params[0].dtype
+            shape = (1, first.action_space.shape[0])  # type: ignore[index]
+            self._residual_mean = th.stack(
+                [th.zeros(shape, dtype=dtype) if m.residual_mean is None else m.residual_mean.to(dtype) for m in learners]
+            )
         self._log_ent_coef: th.Tensor | None = None
         alpha_step = None
         if first.log_ent_coef is not None:
@@ -208,6 +216,7 @@ class BatchedIRRL:
             FastAdamStep(critic_opt),
             alpha_step,
             self._log_ent_coef,
+            self._residual_mean,
         )
         self._pending: tuple[PyTorchObs, th.Tensor, th.Tensor] | None = None
 
@@ -242,6 +251,8 @@ class BatchedIRRL:
                         }
             if self._log_ent_coef is not None:
                 learner.log_ent_coef.copy_(self._log_ent_coef[k])  # type: ignore[union-attr]
+            if self._residual_mean is not None:
+                learner.residual_mean = self._residual_mean[k].clone()
 
     def to_irrl(self, k: int) -> IRRL:
         """
@@ -336,6 +347,7 @@ class BatchedIRRL:
             first.residual_penalty,
             first.actor_averaging,
             first._n_updates < first.critic_burn_in,
+            first.residual_penalty_mean_rate,
         )
         columns = [value.tolist() for value in losses]  # type: ignore[union-attr]
         ent_coefs, sigmas = ent_coef.tolist(), sigma.tolist()

@@ -22,6 +22,7 @@ AVG_DEFAULTS: dict[str, Any] = {
     "noise_correlation": 0.0,
     "actor_averaging": 0.0,
     "residual_penalty": 0.0,
+    "residual_penalty_mean_rate": 0.0,
     "policy_kwargs": {},
 }
 
@@ -37,6 +38,7 @@ CROWD_DEFAULTS: dict[str, Any] = {
     "noise_correlation": 0.9,
     "actor_averaging": 1e-4,
     "residual_penalty": 0.01,
+    "residual_penalty_mean_rate": 0.0,
     "policy_kwargs": {
         "log_std_init": -2.0,
         "log_std_min": -5.0,

@@ -61,6 +61,9 @@ class UpdateState(NamedTuple):
     alpha_step: FastAdamStep | None
     #: ``log alpha`` (``(1,)``, or ``(K, 1)`` stacked), None with a fixed temperature
     log_ent_coef: th.Tensor | None
+    #: the running mean of the executed sample that the residual penalty pulls toward, shaped as the actions
+    #: (None: the penalty pulls toward 0)
+    residual_mean: th.Tensor | None = None
 
 
 class UpdateLosses(NamedTuple):
@@ -140,6 +143,7 @@ def irrl_update(
     residual_penalty: float,
     actor_averaging: float,
     burn_in: bool,
+    residual_mean_rate: float = 0.0,
 ) -> UpdateLosses:
     """
     One IRRL update (actor, critic, temperature) on the latest transition of every learner (see :class:`~sb3_irrl.IRRL`
@@ -160,9 +164,11 @@ def irrl_update(
     :param ent_coef: the temperature ``alpha`` before the update
     :param learning_rates: actor, critic and temperature learning rates of this step
     :param target_entropy: ``H_target``
-    :param residual_penalty: ``lambda`` of the penalty ``lambda ||a||^2`` on the executed action
+    :param residual_penalty: ``lambda`` of the penalty ``lambda ||a - m||^2`` on the executed action (``m``:
+        ``state.residual_mean``, or 0)
     :param actor_averaging: rate of the averaged actor (unused when ``state.average_params`` is empty)
     :param burn_in: train the critic only (actor and temperature frozen)
+    :param residual_mean_rate: rate of ``state.residual_mean``, moved toward the executed sample after the actor step
     :return: the losses, per learner
     """
     stacked = isinstance(reward, th.Tensor)
@@ -206,8 +212,10 @@ def irrl_update(
     else:
         th._foreach_mul_(critic_grads, critic_scale)  # type: ignore[arg-type]
     surrogate = (_per_learner(ent_coef, log_prob) * log_prob).sum() - (actions * dq_da).sum()
+    residual_mean = state.residual_mean
     if residual_penalty > 0.0:
-        squared = actions * actions
+        offset = actions if residual_mean is None else actions - residual_mean
+        squared = offset * offset
         squared_sum = squared.sum()
         surrogate = surrogate + residual_penalty * squared_sum
         squared_value = _learner_values(squared, True) if stacked else float(squared_sum.detach().item())
@@ -221,6 +229,8 @@ def irrl_update(
         actor_step.step(actor_grads)  # type: ignore[arg-type]
         if state.average_params:
             th._foreach_lerp_(state.average_params, actor_params, actor_averaging)  # type: ignore[call-overload]
+        if residual_mean is not None:
+            residual_mean.lerp_(actions.detach(), residual_mean_rate)
     critic_step.step(critic_grads)  # type: ignore[arg-type]
     ent_coef_loss: LearnerValue = th.zeros_like(reward) if isinstance(reward, th.Tensor) else 0.0
     log_ent_coef = state.log_ent_coef

@@ -113,6 +113,11 @@ class IRRL(OffPolicyAlgorithm):
         added to the actor loss (the residual with ``GNNPolicy``, the whole action otherwise): a pull toward the
         base controller that outweighs a critic's action gradient where it is only noise, so the residual does
         not random-walk; not in the IRRL paper; 0 disables it; default: the policy's (AVG 0, crowd 0.01)
+    :param residual_penalty_mean_rate: rate ``beta`` of a running mean ``m`` of the executed ``[-1, 1]`` sample
+        (``m <- m + beta (a - m)`` after every update, ``m = 0`` at the start) that the penalty pulls toward:
+        ``lambda * ||a - m||^2``. The penalty then damps only how the residual varies from state to state (where
+        the critic's action gradient is mostly noise), not a change that every state shares, such as a slower
+        trip; not in the IRRL paper; 0 pulls toward 0 (the base controller); default: the policy's (AVG 0, crowd 0)
     :param noise_correlation: ``rho`` of temporally correlated exploration: the standard normal noise of the
         reparameterised sample follows ``eps_t = rho * eps_{t-1} + sqrt(1 - rho^2) * xi_t`` within an episode
         (``eps_0 = xi_0``), so each step's action still has the policy's distribution and log-probability, but
@@ -165,6 +170,7 @@ class IRRL(OffPolicyAlgorithm):
         target_entropy: str | float = "auto",
         critic_burn_in: int = 0,
         residual_penalty: float | None = None,
+        residual_penalty_mean_rate: float | None = None,
         noise_correlation: float | None = None,
         actor_averaging: float | None = None,
         log_std_max_final: float | None = None,
@@ -184,13 +190,21 @@ class IRRL(OffPolicyAlgorithm):
         if not _init_setup_model:
             # SB3's load() builds the object this way, then restores the saved attributes: options that files
             # written before they existed lack must take the value those files were trained with (off)
-            defaults.update(noise_correlation=0.0, actor_averaging=0.0, residual_penalty=0.0, policy_kwargs={})
+            defaults.update(
+                noise_correlation=0.0,
+                actor_averaging=0.0,
+                residual_penalty=0.0,
+                residual_penalty_mean_rate=0.0,
+                policy_kwargs={},
+            )
         learning_rate = defaults["learning_rate"] if learning_rate is None else learning_rate
         actor_learning_rate = defaults["actor_learning_rate"] if actor_learning_rate is None else actor_learning_rate
         ent_coef = defaults["ent_coef"] if ent_coef is None else ent_coef
         noise_correlation = defaults["noise_correlation"] if noise_correlation is None else noise_correlation
         actor_averaging = defaults["actor_averaging"] if actor_averaging is None else actor_averaging
         residual_penalty = defaults["residual_penalty"] if residual_penalty is None else residual_penalty
+        if residual_penalty_mean_rate is None:
+            residual_penalty_mean_rate = defaults["residual_penalty_mean_rate"]
         policy_kwargs = merge_policy_kwargs(defaults["policy_kwargs"], policy_kwargs)
         super().__init__(
             policy,
@@ -231,6 +245,9 @@ class IRRL(OffPolicyAlgorithm):
         if not (np.isfinite(residual_penalty) and residual_penalty >= 0.0):
             raise ValueError(f"residual_penalty must be a finite number >= 0, got {residual_penalty}")
         self.residual_penalty = float(residual_penalty)
+        if not (np.isfinite(residual_penalty_mean_rate) and 0.0 <= residual_penalty_mean_rate <= 1.0):
+            raise ValueError(f"residual_penalty_mean_rate must be in [0, 1], got {residual_penalty_mean_rate}")
+        self.residual_penalty_mean_rate = float(residual_penalty_mean_rate)
         if not 0.0 <= noise_correlation < 1.0:
             raise ValueError(f"noise_correlation must be in [0, 1), got {noise_correlation}")
         self.noise_correlation = float(noise_correlation)
@@ -252,6 +269,8 @@ class IRRL(OffPolicyAlgorithm):
         # so these live here and not there).
         self.td_scaler = ScaleTDError(td_min_variance)
         self.episode_return = 0.0
+        # the running mean of the executed [-1, 1] sample that the residual penalty pulls toward (None: not started)
+        self.residual_mean: th.Tensor | None = None
         if _init_setup_model:
             self._setup_model()
 
@@ -497,7 +516,7 @@ class IRRL(OffPolicyAlgorithm):
             actions, log_prob = self._executed_sample(obs, self.replay_buffer.actions[0])  # type: ignore[union-attr]
         actor_step, critic_step, alpha_step = self._optimizer_steppers()
         params = (self._actor_params, self._critic_params, self._average_params)
-        state = UpdateState(*params, actor_step, critic_step, alpha_step, self.log_ent_coef)
+        state = UpdateState(*params, actor_step, critic_step, alpha_step, self.log_ent_coef, self._residual_mean(actions))
         critic, cat_obs = self.critic, self._cat_obs
 
         def q_pair(obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor) -> th.Tensor:
@@ -522,8 +541,19 @@ class IRRL(OffPolicyAlgorithm):
             self.residual_penalty,
             self.actor_averaging,
             self._n_updates < self.critic_burn_in,
+            self.residual_penalty_mean_rate,
         )
         self._record_update(losses, ent_coef, sigma)
+
+    def _residual_mean(self, actions: th.Tensor) -> th.Tensor | None:
+        """The running mean of the executed sample the penalty pulls toward (zeros at the start), or None."""
+        if self.residual_penalty_mean_rate == 0.0:
+            return None
+        mean = self.residual_mean
+        if mean is None or mean.dtype != actions.dtype or mean.shape != actions.shape:
+            mean = th.zeros_like(actions.detach()) if mean is None else mean.to(actions.dtype).reshape(actions.shape)
+            self.residual_mean = mean
+        return mean
 
     def _update_inputs(self) -> tuple[Any, PyTorchObs, float, float, float]:
         """
