@@ -9,10 +9,14 @@ would sample one of them at random, so these algorithms accept one environment o
 
 from typing import Any
 
+import numpy as np
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.type_aliases import GymEnv
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_irrl.common.finite import check_finite, require_env
 from sb3_irrl.common.single_env import check_single_env
 
 __all__ = ["INCREMENTAL_SETTINGS", "LatestTransitionMixin"]
@@ -32,7 +36,11 @@ _AVERAGED_KEYS = ("train/actor_loss", "train/critic_loss", "train/ent_coef", "tr
 
 class LatestTransitionMixin(OffPolicyAlgorithm):
     """
-    Single-environment check and averaged training logs for buffer-of-one SB3 algorithms.
+    Single-environment check, finite-data check and averaged training logs for buffer-of-one SB3 algorithms.
+
+    Every transition is checked before it is stored: a NaN or inf in the observation, the next observation or
+    the reward raises a ``ValueError`` before the update, so the weights, the optimizer moments and the entropy
+    coefficient stay as they were (the environment is reset by the next ``learn()``).
 
     SB3's ``train()`` records the losses of its last gradient step only; with one update per environment step
     that would log one step out of every few hundred. Here ``train/actor_loss``, ``train/critic_loss``,
@@ -51,6 +59,43 @@ class LatestTransitionMixin(OffPolicyAlgorithm):
         """Set a new environment (one environment only), see :meth:`BaseAlgorithm.set_env`."""
         super().set_env(env, force_reset)
         self._check_single_env(self.env)
+
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        require_env(self)
+        result = super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+        self._refuse_non_finite(self._last_obs, "observation")
+        return result
+
+    def _refuse_non_finite(self, value: Any, what: str) -> None:
+        """Raise on NaN/inf in ``value``; the environment then starts afresh at the next ``learn()``."""
+        try:
+            check_finite(value, what, type(self).__name__, self.num_timesteps)
+        except ValueError:
+            self._last_obs = None  # type: ignore[assignment]
+            raise
+
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        # checked before the buffer stores it, so no update ever sees it
+        self._refuse_non_finite(reward, "reward")
+        self._refuse_non_finite(new_obs, "observation")
+        if dones[0] and infos[0].get("terminal_observation") is not None:
+            self._refuse_non_finite(infos[0]["terminal_observation"], "next observation")
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
 
     def _reset_log_sums(self) -> None:
         self._log_sums = dict.fromkeys(_AVERAGED_KEYS, 0.0)

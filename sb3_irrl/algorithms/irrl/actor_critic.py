@@ -22,7 +22,7 @@ from typing import Any
 import torch as th
 import torch.nn.functional as F
 from gymnasium import spaces
-from stable_baselines3.common.policies import BaseModel
+from stable_baselines3.common.policies import BaseModel, BasePolicy
 from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import PyTorchObs
@@ -120,13 +120,14 @@ def _check_base_action_key(observation_space: spaces.Space, base_action_key: str
     return action_dim
 
 
-class SquashedGaussianActor(BaseModel):
+class SquashedGaussianActor(BasePolicy):
     """
     Tanh-squashed diagonal Gaussian actor with penultimate normalization.
 
     ``latent = normalize(MLP(input))``, ``mean = W_mu latent + b_mu`` (zero-initialised), ``log_std =
     clamp(W_s latent + b_s, log_std_min, log_std_max)`` (``b_s = log_std_init``). Actions are in ``[-1, 1]``
-    (SB3's "scaled" actions); :meth:`~stable_baselines3.common.policies.BasePolicy.predict` rescales them.
+    (SB3's "scaled" actions); :meth:`~stable_baselines3.common.policies.BasePolicy.predict` rescales them (a
+    policy of its own, as SB3's SAC and TD3 actors: ``actor.predict(obs)`` works).
 
     :param observation_space: observation space
     :param action_space: action space (Box)
@@ -168,7 +169,11 @@ class SquashedGaussianActor(BaseModel):
         log_std_bound: str = "clamp",
     ):
         super().__init__(
-            observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
+            observation_space,
+            action_space,
+            features_extractor=features_extractor,
+            normalize_images=normalize_images,
+            squash_output=True,  # actions in [-1, 1]: predict() rescales them to the action space, as SB3's actors
         )
         if not log_std_min < log_std_max:
             raise ValueError(f"log_std_min ({log_std_min}) must be < log_std_max ({log_std_max})")

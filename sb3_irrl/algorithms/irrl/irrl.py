@@ -1,5 +1,7 @@
 """Incremental Residual Reinforcement Learning (IRRL) as a Stable-Baselines3 algorithm."""
 
+import io
+import pathlib
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -18,22 +20,16 @@ from sb3_irrl.algorithms.irrl.defaults import defaults_for, merge_policy_kwargs
 from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
 from sb3_irrl.algorithms.irrl.functional import UpdateLosses, UpdateState, ar1_noise, irrl_update, td_scale_step
 from sb3_irrl.algorithms.irrl.policies import GNNPolicy, IRRLPolicy, MlpPolicy, MultiInputPolicy
+from sb3_irrl.common.finite import check_finite, require_env
 from sb3_irrl.common.interrupt import defer_sigint
+from sb3_irrl.common.progress import add_progress_bar
+from sb3_irrl.common.saved_model import check_saved_algorithm
 from sb3_irrl.common.td_scaling import ScaleTDError
 
 SelfIRRL = TypeVar("SelfIRRL", bound="IRRL")
 
 #: ``learn(total_timesteps=None)``: a step budget no run reaches (continual learning until stopped).
 CONTINUAL_TIMESTEPS = 2**62
-
-
-def _check_finite(value: np.ndarray | dict[str, np.ndarray], what: str) -> None:
-    if isinstance(value, dict):
-        for key, array in value.items():
-            if not np.isfinite(array).all():
-                raise ValueError(f"IRRL got a non-finite (NaN or inf) {what}[{key!r}]: {array!r}")
-    elif not np.isfinite(value).all():
-        raise ValueError(f"IRRL got a non-finite (NaN or inf) {what}: {value!r}")
 
 
 class IRRL(OffPolicyAlgorithm):
@@ -192,33 +188,36 @@ class IRRL(OffPolicyAlgorithm):
         actor_averaging = defaults["actor_averaging"] if actor_averaging is None else actor_averaging
         residual_penalty = defaults["residual_penalty"] if residual_penalty is None else residual_penalty
         policy_kwargs = merge_policy_kwargs(defaults["policy_kwargs"], policy_kwargs)
-        super().__init__(
-            policy,
-            env,
-            learning_rate,
-            buffer_size=1,
-            learning_starts=0,
-            batch_size=1,
-            tau=1.0,
-            gamma=gamma,
-            train_freq=(1, "step"),
-            gradient_steps=1,
-            action_noise=None,
-            replay_buffer_class=None,
-            replay_buffer_kwargs=None,
-            optimize_memory_usage=False,
-            n_steps=1,
-            policy_kwargs=policy_kwargs,
-            stats_window_size=stats_window_size,
-            tensorboard_log=tensorboard_log,
-            verbose=verbose,
-            device=device,
-            seed=seed,
-            use_sde=False,
-            sde_support=False,
-            supported_action_spaces=(spaces.Box,),
-            support_multi_env=False,
-        )
+        try:
+            super().__init__(
+                policy,
+                env,
+                learning_rate,
+                buffer_size=1,
+                learning_starts=0,
+                batch_size=1,
+                tau=1.0,
+                gamma=gamma,
+                train_freq=(1, "step"),
+                gradient_steps=1,
+                action_noise=None,
+                replay_buffer_class=None,
+                replay_buffer_kwargs=None,
+                optimize_memory_usage=False,
+                n_steps=1,
+                policy_kwargs=policy_kwargs,
+                stats_window_size=stats_window_size,
+                tensorboard_log=tensorboard_log,
+                verbose=verbose,
+                device=device,
+                seed=seed,
+                use_sde=False,
+                sde_support=False,
+                supported_action_spaces=(spaces.Box,),
+                support_multi_env=False,
+            )
+        except AssertionError as error:  # SB3 checks the action space with assert
+            raise ValueError(f"IRRL: {error}") from error
         if not 0.0 <= gamma <= 1.0:
             raise ValueError(f"gamma must be in [0, 1], got {gamma}")
         self.actor_learning_rate = actor_learning_rate
@@ -305,6 +304,13 @@ class IRRL(OffPolicyAlgorithm):
         # floating observations are fed in the parameters' dtype (float64 learners read float32 spaces)
         self._obs_float_dtype = th.empty((), dtype=self._actor_params[0].dtype).numpy().dtype
         self._pending: tuple[PyTorchObs, th.Tensor, th.Tensor] | None = None
+        space = self.observation_space
+        if isinstance(space, spaces.Dict):
+            self._discrete_obs_keys: tuple[str, ...] = tuple(
+                key for key, sub in space.spaces.items() if isinstance(sub, spaces.Discrete)
+            )
+        else:
+            self._discrete_obs_keys = ("",) if isinstance(space, spaces.Discrete) else ()
         self._steppers: tuple[FastAdamStep, FastAdamStep, FastAdamStep | None] | None = None
         self._reset_log_stats()
         self._interrupt_requested = False
@@ -342,6 +348,7 @@ class IRRL(OffPolicyAlgorithm):
             "_steppers",
             "noise_generator",
             "_learn_callback",
+            "_discrete_obs_keys",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
@@ -350,6 +357,22 @@ class IRRL(OffPolicyAlgorithm):
             state_dicts.append("ent_coef_optimizer")
             return state_dicts, ["log_ent_coef"]
         return state_dicts, ["ent_coef_tensor"]
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfIRRL],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfIRRL:
+        """SB3's :meth:`~stable_baselines3.common.base_class.BaseAlgorithm.load`, refusing a file saved by another
+        algorithm with a message naming it."""
+        check_saved_algorithm(path, cls.__name__, IRRLPolicy)
+        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     # ---------------------------------------------------------------------------------------------- internals
     def _obs_to_tensor(self, obs: np.ndarray | dict[str, np.ndarray]) -> PyTorchObs:
@@ -366,6 +389,15 @@ class IRRL(OffPolicyAlgorithm):
         if isinstance(obs, dict):
             return {key: th.from_numpy(copy(value)).to(self.device) for key, value in obs.items()}
         return th.from_numpy(copy(obs)).to(self.device)
+
+    def _refuse_non_finite(self, value: Any, what: str) -> None:
+        """Raise on NaN/inf in ``value``; the environment then starts afresh at the next ``learn()``."""
+        try:
+            check_finite(value, what, "IRRL", self.num_timesteps)
+        except ValueError:
+            self._last_obs = None  # type: ignore[assignment]
+            self._pending = None
+            raise
 
     @staticmethod
     def _cat_obs(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
@@ -410,7 +442,7 @@ class IRRL(OffPolicyAlgorithm):
         statistics) and the exploration noise (the AR(1) process of ``noise_correlation``, else fresh noise).
         """
         assert self._last_obs is not None, "self._last_obs was not set"
-        _check_finite(self._last_obs, "observation")  # type: ignore[arg-type]
+        self._refuse_non_finite(self._last_obs, "observation")
         obs = self._obs_to_tensor(self._last_obs)  # type: ignore[arg-type]
         normalizer = self.policy.obs_normalizer
         if normalizer is not None:  # the statistics include the observation acted on (streaming-drl's order)
@@ -437,12 +469,18 @@ class IRRL(OffPolicyAlgorithm):
         """
         buffer = self.replay_buffer
         assert buffer is not None and buffer.buffer_size == 1
+        # the buffer stores a Discrete observation as (1, 1), the VecEnv (and the policy) use (1,)
+        discrete = self._discrete_obs_keys
         if isinstance(buffer, DictReplayBuffer):
             obs_np: Any = {key: value[0] for key, value in buffer.observations.items()}
             next_np: Any = {key: value[0] for key, value in buffer.next_observations.items()}
+            for key in discrete:
+                obs_np[key], next_np[key] = obs_np[key].reshape(1), next_np[key].reshape(1)
         else:
             assert isinstance(buffer, ReplayBuffer)
             obs_np, next_np = buffer.observations[0], buffer.next_observations[0]
+            if discrete:
+                obs_np, next_np = obs_np.reshape(1), next_np.reshape(1)
         reward = buffer.rewards[0]
         done = bool(buffer.dones[0, 0])
         # a time-limit truncation is not a termination: the update bootstraps
@@ -452,8 +490,8 @@ class IRRL(OffPolicyAlgorithm):
             obs_np = buffer._normalize_obs(obs_np, env)
             next_np = buffer._normalize_obs(next_np, env)
             reward = buffer._normalize_reward(reward, env)
-        _check_finite(reward, "reward")
-        _check_finite(next_np, "next observation")
+        self._refuse_non_finite(reward, "reward")
+        self._refuse_non_finite(next_np, "next observation")
         return obs_np, next_np, float(reward[0]), terminated, done
 
     def _executed_sample(self, obs: PyTorchObs, buffer_action: np.ndarray) -> tuple[th.Tensor, th.Tensor]:
@@ -585,7 +623,10 @@ class IRRL(OffPolicyAlgorithm):
         if reset_num_timesteps or self._last_obs is None:
             self.episode_return = 0.0  # the environment is reset: a new episode starts
             self.exploration_noise = None
+        require_env(self)
         self._pending = None
+        if progress_bar and total_timesteps >= CONTINUAL_TIMESTEPS:  # no budget: a running count, no total
+            callback, progress_bar = add_progress_bar(callback), False
         total_timesteps, callback = super()._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
@@ -645,4 +686,5 @@ class IRRL(OffPolicyAlgorithm):
         finally:
             self._interrupt_requested = False
             self._learn_callback = None
+            self._pending = None  # a step's actor graph, left when a callback stopped learning before its update
         return self

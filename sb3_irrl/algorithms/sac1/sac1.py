@@ -1,5 +1,7 @@
 """SAC-1: Soft Actor-Critic with a buffer of one, one update per environment step on the latest transition."""
 
+import io
+import pathlib
 from typing import Any, ClassVar, TypeVar
 
 import torch as th
@@ -11,6 +13,7 @@ from stable_baselines3.sac.policies import SACPolicy
 
 from sb3_irrl.algorithms.sac1.policies import CnnPolicy, GNNPolicy, MlpPolicy, MultiInputPolicy
 from sb3_irrl.common.incremental import INCREMENTAL_SETTINGS, LatestTransitionMixin
+from sb3_irrl.common.saved_model import check_saved_algorithm
 
 SelfSAC1 = TypeVar("SelfSAC1", bound="SAC1")
 
@@ -130,6 +133,22 @@ class SAC1(LatestTransitionMixin, SAC):
                 lr=self.lr_schedule(1),
                 betas=tuple(self.ent_coef_betas),  # type: ignore[arg-type]
             )
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfSAC1],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfSAC1:
+        """SB3's :meth:`~stable_baselines3.common.base_class.BaseAlgorithm.load`, refusing a file saved by another
+        algorithm with a message naming it."""
+        check_saved_algorithm(path, cls.__name__, SACPolicy)
+        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     def learn(
         self: SelfSAC1,

@@ -21,6 +21,8 @@ from sb3_irrl.common.normalization import WelfordStatistics
 __all__ = ["ObservationNormalizer", "RewardScaler", "WelfordStatistics"]
 
 TensorObs = torch.Tensor | dict[str, torch.Tensor]
+#: The ``state_dict`` key of :class:`RewardScaler`'s statistics.
+_STATISTICS = "statistics"
 
 
 class ObservationNormalizer(nn.Module):
@@ -131,8 +133,10 @@ class RewardScaler(nn.Module):
     Per step: ``trace = gamma * (1 - done) * trace + r``; the (scalar) Welford statistics are updated with
     ``trace``; the scaled reward is ``r / sqrt(var + epsilon)`` with the unbiased variance (1 before the second
     step). ``done`` is the end of the *current* step's episode (terminated or truncated), exactly as the
-    reference's ``ScaleReward`` wrapper. The state is a handful of Python floats, kept in the module's
-    ``state_dict`` as its extra state (so it is saved and restored with the model).
+    reference's ``ScaleReward`` wrapper. The state is a handful of Python floats (cheap to update per step),
+    written to the module's ``state_dict`` as one float64 tensor ``statistics = [trace, count, mean, m2]`` (so
+    it is saved and restored with the model, and a ``state_dict`` holds tensors only); a ``state_dict`` of
+    earlier versions, with the floats in ``_extra_state``, still loads.
 
     :param gamma: Discount of the trace.
     :param epsilon: Added to the variance.
@@ -170,9 +174,30 @@ class RewardScaler(nn.Module):
         """Zero the discounted reward trace (a new episode that did not follow a ``done``)."""
         self.trace = 0.0
 
-    def get_extra_state(self) -> dict[str, float]:
-        return {"trace": self.trace, "count": self.count, "mean": self.mean, "m2": self.m2}
+    def _save_to_state_dict(self, destination: dict[str, Any], prefix: str, keep_vars: bool) -> None:
+        super()._save_to_state_dict(destination, prefix, keep_vars)
+        destination[prefix + _STATISTICS] = torch.tensor([self.trace, self.count, self.mean, self.m2], dtype=torch.float64)
 
-    def set_extra_state(self, state: dict[str, float]) -> None:
-        self.trace, self.count = float(state["trace"]), float(state["count"])
-        self.mean, self.m2 = float(state["mean"]), float(state["m2"])
+    def _load_from_state_dict(
+        self,
+        state_dict: dict[str, Any],
+        prefix: str,
+        local_metadata: dict[str, Any],
+        strict: bool,
+        missing_keys: list[str],
+        unexpected_keys: list[str],
+        error_msgs: list[str],
+    ) -> None:
+        old_key = prefix + "_extra_state"  # the Python floats, as files of earlier versions hold them
+        if prefix + _STATISTICS in state_dict:
+            self.trace, self.count, self.mean, self.m2 = state_dict[prefix + _STATISTICS].tolist()
+        elif old_key in state_dict:
+            state = state_dict[old_key]
+            self.trace, self.count = float(state["trace"]), float(state["count"])
+            self.mean, self.m2 = float(state["mean"]), float(state["m2"])
+        elif strict:
+            missing_keys.append(prefix + _STATISTICS)
+        super()._load_from_state_dict(state_dict, prefix, local_metadata, strict, missing_keys, unexpected_keys, error_msgs)
+        for key in (prefix + _STATISTICS, old_key):
+            if key in unexpected_keys:
+                unexpected_keys.remove(key)

@@ -1,5 +1,7 @@
 """Stream AC(lambda): streaming actor-critic with eligibility traces and ObGD, one update per environment step."""
 
+import io
+import pathlib
 import sys
 import time
 from typing import Any, ClassVar, TypeVar
@@ -23,7 +25,9 @@ from sb3_irrl.algorithms.stream_ac.policies import (
     gaussian_entropy,
     gaussian_log_prob,
 )
+from sb3_irrl.common.finite import check_finite, require_env
 from sb3_irrl.common.obgd import ObGD
+from sb3_irrl.common.saved_model import check_saved_algorithm
 from sb3_irrl.common.single_env import check_single_env
 
 SelfStreamAC = TypeVar("SelfStreamAC", bound="StreamAC")
@@ -200,6 +204,22 @@ class StreamAC(BaseAlgorithm):
     def _excluded_save_params(self) -> list[str]:
         return super()._excluded_save_params() + ["_action_low", "_action_high", "_env_action_shape", "_trained_params"]
 
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfStreamAC],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfStreamAC:
+        """SB3's :meth:`~stable_baselines3.common.base_class.BaseAlgorithm.load`, refusing a file saved by another
+        algorithm with a message naming it."""
+        check_saved_algorithm(path, cls.__name__, StreamACPolicy)
+        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+
     # ------------------------------------------------------------------------------------------------ logging
     def _reset_log_stats(self) -> None:
         self._log_count = 0
@@ -298,6 +318,14 @@ class StreamAC(BaseAlgorithm):
         sums["critic_step_size"] += critic_step
         self._log_count += 1
 
+    def _refuse_non_finite(self, value: Any, what: str) -> None:
+        """Raise on NaN/inf in ``value``; the environment then starts afresh at the next ``learn()``."""
+        try:
+            check_finite(value, what, "StreamAC", self.num_timesteps)
+        except ValueError:
+            self._last_obs = None
+            raise
+
     def _one_step(self, callback: BaseCallback, log_interval: int | None) -> bool:
         """Act, observe, update. :return: ``False`` if a callback asked to stop (then no update is made)."""
         assert self.env is not None and self._last_norm_obs is not None
@@ -319,6 +347,11 @@ class StreamAC(BaseAlgorithm):
         done = bool(dones[0])
         truncated = bool(infos[0].get("TimeLimit.truncated", False))
         next_raw = _batched(infos[0]["terminal_observation"]) if done else new_obs
+        # before the statistics, the traces or the weights take anything from this transition
+        self._refuse_non_finite(rewards, "reward")
+        self._refuse_non_finite(next_raw, "next observation" if done else "observation")
+        if done:
+            self._refuse_non_finite(new_obs, "observation")
         next_norm_obs = self._normalized_tensor(next_raw)
         reward = float(rewards[0])
         if self.scale_rewards:
@@ -357,11 +390,13 @@ class StreamAC(BaseAlgorithm):
         :param progress_bar: Display a progress bar (tqdm and rich).
         :return: The trained model.
         """
+        require_env(self)
         env_reset = reset_num_timesteps or self._last_obs is None
         total_timesteps, callback = self._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
         if env_reset or self._last_norm_obs is None:
+            self._refuse_non_finite(self._last_obs, "observation")
             self._start_episode()
         callback.on_training_start(locals(), globals())
         self.policy.set_training_mode(True)
