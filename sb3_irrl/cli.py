@@ -153,6 +153,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     episodes = getattr(args, "episodes", None)
     if episodes is not None and episodes <= 0:
         parser.error("--episodes must be positive")
+    first_case = getattr(args, "first_case", None)
+    if first_case is not None:  # cases beyond a phase's capacity would replay another phase's cases
+        from sb3_irrl.envs.task import CASE_CAPACITY
+
+        phase = getattr(args, "phase", None) or "test"
+        last = CASE_CAPACITY[phase] - (episodes or 1)
+        if not 0 <= first_case <= last:
+            count = f" for {episodes} episodes" if episodes else ""
+            parser.exit(
+                2,
+                f"sb3-irrl {args.command}: error: --first-case must be in [0, {last}]{count} (the {phase} cases are "
+                f"0 to {CASE_CAPACITY[phase] - 1}), got {first_case}\n",
+            )
     try:
         return int(args.func(args))
     except ValueError as error:  # bad input found once the command runs: a message, not a traceback

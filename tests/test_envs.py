@@ -13,6 +13,7 @@ import sb3_irrl  # noqa: F401  (registers the ids)
 from sb3_irrl.controllers import LinearPolicy, ORCAPolicy
 from sb3_irrl.envs import CrowdNavEnv, SocialForceCrowd
 from sb3_irrl.envs.crowd_models import _social_force_kernel
+from sb3_irrl.envs.task import CrowdNavTask
 
 STILL = np.zeros(2, dtype=np.float32)
 FORWARD = np.array([1.0, 0.0], dtype=np.float32)  # body frame: straight toward the goal
@@ -334,3 +335,94 @@ def test_rendering(tmp_path) -> None:
     assert gif.stat().st_size > 10_000
     with pytest.raises(ValueError, match=r"\.gif or \.mp4"):
         env.save_animation(str(tmp_path / "anim.avi"))
+
+
+# ------------------------------------------------------------------------------------------ impossible settings
+@pytest.mark.parametrize(
+    "settings, message",
+    [
+        ({"time_step": 0.0}, r"time_step must be a finite number of seconds > 0, got 0.0"),
+        ({"time_step": -0.25}, r"time_step must be .* > 0, got -0.25"),
+        ({"time_step": math.nan}, r"time_step must be .* > 0, got nan"),
+        ({"time_step": math.inf}, r"time_step must be a finite number"),
+        ({"time_limit": math.nan}, r"time_limit must be a finite number of seconds > 1 .*got nan"),
+        ({"time_limit": math.inf}, r"time_limit must be a finite number .*got inf"),
+        ({"time_limit": 1.0}, r"time_limit must be .* > 1 \(an episode times out at time_limit - 1\), got 1.0"),
+        ({"time_limit": -5.0}, r"time_limit .* got -5.0"),
+        ({"n_humans": 2.5}, r"n_humans must be an integer >= 0, got 2.5"),
+        ({"n_humans": True}, r"n_humans must be an integer >= 0, got True"),
+        ({"n_humans": -1}, r"n_humans must be an integer >= 0, got -1"),
+        ({"n_humans": 2, "max_humans": 4.0}, r"max_humans must be an integer >= 0, got 4.0"),
+    ],
+)
+def test_impossible_settings_are_refused_naming_the_argument_and_its_range(settings: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        CrowdNavEnv(**settings)
+    with pytest.raises(ValueError, match=message):  # the task itself, shared with the robot environment
+        CrowdNavTask(**settings)
+
+
+def test_settings_at_the_edge_of_their_range_are_accepted_and_episodes_end() -> None:
+    env = CrowdNavEnv(n_humans=np.int64(2), time_step=0.5, time_limit=1.5)
+    assert env.task.n_humans == 2 and type(env.task.n_humans) is int
+    env.reset(seed=0)
+    _, _, terminated, truncated, info = env.step(STILL)  # global_time 0 >= 1.5 - 1 is False
+    assert not (terminated or truncated)
+    _, reward, terminated, truncated, info = env.step(STILL)  # 0.5 >= 0.5: the time-out
+    assert truncated and not terminated and info["outcome"] == "timeout" and reward == 0.0
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"case": 1000}, r"options\['case'\] must be an integer in \[0, 999\] for phase 'test', got 1000"),
+        ({"case": 1000, "phase": "val"}, r"in \[0, 999\] for phase 'val', got 1000"),
+        ({"case": -1}, r"in \[0, 999\] .*got -1"),
+        ({"case": 2.7}, r"must be an integer .*got 2.7"),
+        ({"case": 3.0}, r"must be an integer .*got 3.0"),
+        ({"case": "4"}, r"must be an integer .*got '4'"),
+        ({"case": True}, r"must be an integer .*got True"),
+        ({"case": 1, "phase": "testing"}, r"options\['phase'\] must be one of \['test', 'train', 'val'\]"),
+        ({"n_humans": 2.5}, r"options\['n_humans'\] must be an integer >= 0, got 2.5"),
+        ({"humans": [[1e6, 0.0, 0.0, 0.0]]}, r"options\[.humans.\]: every start and goal coordinate must lie in \[-15, 15\]"),
+        ({"humans": [[0.0, 2.0, 0.0, -16.0]]}, r"\[-15, 15\] m .*got row 0: \[0.0, 2.0, 0.0, -16.0\]"),
+    ],
+)
+def test_bad_reset_options_are_refused_naming_the_option_and_its_range(options: dict, message: str) -> None:
+    env = CrowdNavEnv(n_humans=1)
+    with pytest.raises(ValueError, match=message):
+        env.reset(options=options)
+
+
+def test_cases_of_one_phase_never_replay_another_phase() -> None:
+    env = CrowdNavEnv(n_humans=3)
+    last_val = env.reset(options={"case": 999, "phase": "val"})[0]["humans"]
+    first_test = env.reset(options={"case": 0, "phase": "test"})[0]["humans"]
+    again = env.reset(options={"case": np.int64(0)})[0]["humans"]  # numpy integers are integers
+    np.testing.assert_array_equal(first_test, again)
+    assert not np.array_equal(last_val, first_test)
+    env.reset(options={"case": 10**6, "phase": "train"})  # the training phase has room for many cases
+    humans = [[0.0, 2.0, 0.0, -15.0]]  # a goal exactly at the limit is inside
+    obs, _ = env.reset(options={"humans": humans})
+    assert env.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["evaluate", "--method", "sfm", "--first-case", "1000", "--episodes", "1"], "--first-case must be in [0, 999]"),
+        (["evaluate", "--method", "sfm", "--first-case", "990", "--episodes", "20"], "--first-case must be in [0, 980]"),
+        (["evaluate", "--method", "sfm", "--phase", "val", "--first-case", "-1"], "(the val cases are 0 to 999)"),
+        (["baselines", "--first-case", "600"], "--first-case must be in [0, 500] for 500 episodes"),
+    ],
+)
+def test_cli_first_case_out_of_range_is_a_one_line_error(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from sb3_irrl.cli import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"sb3-irrl {argv[0]}: error: ") and message in err

@@ -18,10 +18,16 @@ from gymnasium import spaces
 
 from sb3_irrl.envs.crowd_models import ORCACrowd, SocialForceCrowd
 from sb3_irrl.envs.sampling import sample_humans
-from sb3_irrl.envs.task import DEFAULT_HUMAN_POLICY, CrowdNavTask, HumanPolicy, Scenario, refuse_old_names
-
-#: CrowdNav's seed offsets per phase (crowd_sim.py ``counter_offset`` with case_capacity val = test = 1000).
-CASE_SEED_OFFSET = {"val": 0, "test": 1000, "train": 2000}
+from sb3_irrl.envs.task import (
+    CASE_SEED_OFFSET,
+    DEFAULT_HUMAN_POLICY,
+    CrowdNavTask,
+    HumanPolicy,
+    Scenario,
+    check_case,
+    check_count,
+    refuse_old_names,
+)
 
 
 def point_to_segment_distance(start: np.ndarray, end: np.ndarray) -> np.ndarray:
@@ -206,16 +212,12 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._rp = [0.0, -self.circle_radius]
         self._rg = [0.0, self.circle_radius]
         self._rv = [0.0, 0.0]
-        n = int(options.get("n_humans", self.n_humans))
+        n = check_count(options.get("n_humans", self.n_humans), "options['n_humans']")
         self.case = None
         if "humans" in options:
             if "case" in options:
                 raise ValueError("reset options 'case' and 'humans' exclude each other")
-            given = np.asarray(options["humans"], dtype=np.float64)
-            if given.ndim != 2 or given.shape[1] != 4:
-                raise ValueError(f"options['humans'] must have shape (n, 4) rows [px, py, gx, gy], got {given.shape}")
-            if not np.all(np.isfinite(given)):
-                raise ValueError("options['humans'] contains NaN or inf")
+            given = self.task.check_humans(options["humans"])
             n = given.shape[0]
             self._check_n(n)
             v_prefs = np.full(n, self.human_v_pref)
@@ -225,12 +227,7 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         else:
             self._check_n(n)
             if "case" in options:
-                phase = options.get("phase", "test")
-                if phase not in CASE_SEED_OFFSET:
-                    raise ValueError(f"options['phase'] must be one of {sorted(CASE_SEED_OFFSET)}, got {phase!r}")
-                case = int(options["case"])
-                if case < 0:
-                    raise ValueError(f"options['case'] must be >= 0, got {case}")
+                case, phase = check_case(options["case"], options.get("phase", "test"))
                 self.case = case
                 rng: Any = np.random.RandomState(CASE_SEED_OFFSET[phase] + case)
             else:

@@ -26,6 +26,8 @@ from gymnasium import spaces
 from sb3_irrl.envs.crowd_models import ORCACrowd, SocialForceCrowd
 
 __all__ = [
+    "CASE_CAPACITY",
+    "CASE_SEED_OFFSET",
     "DEFAULT_HUMAN_POLICY",
     "HUMAN_POLICIES",
     "HUMAN_POLICY_LABELS",
@@ -54,6 +56,48 @@ Scenario = Literal["circle_crossing", "square_crossing"]
 SCENARIOS: tuple[str, ...] = get_args(Scenario)
 #: How an episode ends.
 Outcome = Literal["success", "collision", "timeout"]
+
+#: CrowdNav's seed offsets per phase (crowd_sim.py ``counter_offset`` with case_capacity val = test = 1000).
+CASE_SEED_OFFSET: dict[str, int] = {"val": 0, "test": 1000, "train": 2000}
+#: The number of cases of each phase (CrowdNav's ``case_capacity``): case k of a phase has the seed
+#: ``CASE_SEED_OFFSET[phase] + k``, so a larger k would replay a case of the next phase.
+CASE_CAPACITY: dict[str, int] = {"val": 1000, "test": 1000, "train": 2**32 - 1 - 2000}
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def check_count(value: object, name: str, low: int = 0) -> int:
+    """
+    An integer setting (a number of pedestrians), checked.
+
+    :param value: the given value
+    :param name: its name, for the message
+    :param low: the smallest valid value
+    :return: ``value`` as an int
+    :raises ValueError: for a non-integer (``2.5``, ``True``, ``"3"``) or a value below ``low``
+    """
+    if not _is_int(value) or int(value) < low:  # type: ignore[call-overload]
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)  # type: ignore[call-overload]
+
+
+def check_case(case: object, phase: object) -> tuple[int, str]:
+    """
+    A reset's ``options["case"]`` and ``options["phase"]``, checked.
+
+    :param case: the case index within the phase
+    :param phase: ``"val"``, ``"test"`` or ``"train"``
+    :return: ``(case, phase)``
+    :raises ValueError: for an unknown phase, or a case that is not an integer in ``[0, CASE_CAPACITY[phase])``
+    """
+    if phase not in CASE_SEED_OFFSET:
+        raise ValueError(f"options['phase'] must be one of {sorted(CASE_SEED_OFFSET)}, got {phase!r}")
+    capacity = CASE_CAPACITY[phase]  # type: ignore[index]
+    if not _is_int(case) or not 0 <= int(case) < capacity:  # type: ignore[call-overload]
+        raise ValueError(f"options['case'] must be an integer in [0, {capacity - 1}] for phase {phase!r}, got {case!r}")
+    return int(case), phase  # type: ignore[call-overload, return-value]
 
 
 def check_human_policy(value: object) -> HumanPolicy:
@@ -173,16 +217,24 @@ class CrowdNavTask:
         check_human_policy(self.human_policy)
         if self.scenario not in SCENARIOS:
             raise ValueError(f"scenario must be 'circle_crossing' or 'square_crossing', got {self.scenario!r}")
-        if self.n_humans < 0:
-            raise ValueError(f"n_humans must be >= 0, got {self.n_humans}")
+        object.__setattr__(self, "n_humans", check_count(self.n_humans, "n_humans"))
         if self.max_humans is None:
             object.__setattr__(self, "max_humans", self.n_humans)
-        elif self.n_humans > self.max_humans:
+        else:
+            object.__setattr__(self, "max_humans", check_count(self.max_humans, "max_humans"))
+            if self.n_humans > self.max_humans:  # type: ignore[operator]
+                raise ValueError(
+                    f"n_humans={self.n_humans} is more than max_humans={self.max_humans}, the observation's padding size"
+                )
+        if not (math.isfinite(self.time_step) and self.time_step > 0):
+            raise ValueError(f"time_step must be a finite number of seconds > 0, got {self.time_step}")
+        # an episode ends at global_time >= time_limit - 1 (CrowdNav's rule): the limit must be finite and leave
+        # at least one step
+        if not (math.isfinite(self.time_limit) and self.time_limit > 1):
             raise ValueError(
-                f"n_humans={self.n_humans} is more than max_humans={self.max_humans}, the observation's padding size"
+                f"time_limit must be a finite number of seconds > 1 (an episode times out at time_limit - 1), "
+                f"got {self.time_limit}"
             )
-        if not self.time_step > 0:
-            raise ValueError(f"time_step must be > 0, got {self.time_step}")
         object.__setattr__(self, "human_model_kwargs", dict(self.human_model_kwargs or {}))
 
     @classmethod
@@ -235,6 +287,34 @@ class CrowdNavTask:
                 "mask": spaces.Box(low=0.0, high=1.0, shape=(self.padding,), dtype=np.float32),
             }
         )
+
+    @property
+    def arena_limit(self) -> float:
+        """Largest ``|x|`` or ``|y|`` of a pedestrian's start or goal, m: every relative position then stays
+        within the observation space's bound (twice this)."""
+        return max(self.circle_radius, self.square_width) + 5.0
+
+    def check_humans(self, humans: object) -> np.ndarray:
+        """
+        A reset's ``options["humans"]`` rows ``[px, py, gx, gy]``, checked.
+
+        :param humans: ``(n, 4)`` start and goal positions in the world frame, m
+        :return: them as a float64 array
+        :raises ValueError: for another shape, NaN/inf, or a coordinate outside ``[-arena_limit, arena_limit]``
+        """
+        given = np.asarray(humans, dtype=np.float64)
+        if given.ndim != 2 or given.shape[1] != 4:
+            raise ValueError(f"options['humans'] must have shape (n, 4) rows [px, py, gx, gy], got {given.shape}")
+        if not np.all(np.isfinite(given)):
+            raise ValueError("options['humans'] contains NaN or inf")
+        limit = self.arena_limit
+        if given.size and np.abs(given).max() > limit:
+            row = int(np.argmax(np.abs(given).max(axis=1)))
+            raise ValueError(
+                f"options['humans']: every start and goal coordinate must lie in [-{limit:g}, {limit:g}] m (the "
+                f"observation space covers relative positions up to {2 * limit:g} m), got row {row}: {given[row].tolist()}"
+            )
+        return given
 
     def action_space(self) -> spaces.Box:
         """The body-frame velocity command ``[vx, vy]``, m/s, within ``[-robot_v_pref, robot_v_pref]``."""
