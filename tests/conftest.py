@@ -154,7 +154,8 @@ def learner_state(model: BaseAlgorithm) -> dict[str, Any]:
     Every piece of a learner's state, as copies: all the state dicts that ``save()`` writes (weights, target
     networks, observation-normaliser buffers, optimizer moments and step counts, eligibility traces, the reward
     scaler's statistics), the torch variables (``log_ent_coef`` or the fixed ``ent_coef`` tensor), and the
-    statistics kept as attributes (IRRL's TD-error scaler, return and exploration noise), with the update count.
+    statistics kept as attributes (IRRL's TD-error scaler, return and exploration noise), with the step and update
+    counts.
     """
     state: dict[str, Any] = {f"params.{key}": _clone(value) for key, value in model.get_parameters().items()}
     _, variables = model._get_torch_save_params()
@@ -166,7 +167,7 @@ def learner_state(model: BaseAlgorithm) -> dict[str, Any]:
     td_scaler = getattr(model, "td_scaler", None)
     if td_scaler is not None:
         state["td_scaler"] = _clone(td_scaler.state_dict())
-    for name in ("episode_return", "exploration_noise", "_n_updates"):
+    for name in ("episode_return", "exploration_noise", "num_timesteps", "_n_updates"):
         if hasattr(model, name):
             state[name] = _clone(getattr(model, name))
     return state

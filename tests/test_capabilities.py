@@ -8,14 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 import torch as th
-from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback, StopTrainingOnRewardThreshold
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-from sb3_irrl import IRRL, StreamAC
-from sb3_irrl.algorithms.stock import ZooPPO, ZooSAC, ZooTD3
-from tests.conftest import (
+from conftest import (
     ALGORITHMS,
     BadData,
     ObservationKindsEnv,
@@ -26,6 +19,13 @@ from tests.conftest import (
     make_model,
     pendulum,
 )
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback, StopTrainingOnRewardThreshold
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+from sb3_irrl import IRRL, StreamAC
+from sb3_irrl.algorithms.stock import ZooPPO, ZooSAC, ZooTD3
 
 BAD_STEP = 27  # inside the second 20-step episode: an ordinary step, after some updates
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import torch as th
 import torch.nn.functional as F
+from conftest import assert_same_state, learner_state
 from gymnasium.wrappers import TimeLimit
-from irrl_state import assert_same_state, learner_state
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
@@ -35,15 +35,11 @@ class ToyEnv(gym.Env):
         self,
         terminate_after: int | list[int | None] | None = None,
         terminate_prob: float = 0.0,
-        nan_reward_at: int | None = None,
-        nan_obs_on_reset: bool = False,
     ):
         self.observation_space = gym.spaces.Box(-10.0, 10.0, (3,), np.float32)
         self.action_space = gym.spaces.Box(np.array([-2.0, -0.5], np.float32), np.array([2.0, 0.5], np.float32))
         self.terminate_after = terminate_after
         self.terminate_prob = terminate_prob
-        self.nan_reward_at = nan_reward_at
-        self.nan_obs_on_reset = nan_obs_on_reset
         self.state = np.zeros(3)
         self.t = 0
         self.total_steps = 0
@@ -54,10 +50,7 @@ class ToyEnv(gym.Env):
         self.state = self.np_random.uniform(-1.0, 1.0, 3)
         self.t = 0
         self.episodes += 1
-        obs = self.state.astype(np.float32)
-        if self.nan_obs_on_reset:
-            obs[1] = np.nan
-        return obs, {}
+        return self.state.astype(np.float32), {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         action = np.asarray(action, dtype=np.float64)
@@ -65,8 +58,6 @@ class ToyEnv(gym.Env):
         self.t += 1
         self.total_steps += 1
         reward = float(-np.sum(self.state**2) + 0.1 * action[0])
-        if self.nan_reward_at is not None and self.total_steps >= self.nan_reward_at:
-            reward = float("nan")
         limit = self.terminate_after
         if isinstance(limit, list):
             limit = limit[self.episodes] if self.episodes < len(limit) else None
@@ -374,10 +365,10 @@ def test_save_load_continues_exactly(tmp_path: Path, noise_correlation: float) -
         m.learn(200, reset_num_timesteps=False)
     after, after_loaded = learner_state(model), learner_state(loaded)
     assert_same_state(after, after_loaded)
-    assert after["counters"][0] == 500 and after["counters"][1] == 500
+    assert after["num_timesteps"] == 500 and after["_n_updates"] == 500
     # and the state did move: the continuation is not trivially equal
     fresh = IRRL("MlpPolicy", make(), **kwargs)  # type: ignore[arg-type]
-    assert not th.equal(after["policy.actor.mu.weight"], learner_state(fresh)["policy.actor.mu.weight"])
+    assert not th.equal(after["params.policy"]["actor.mu.weight"], learner_state(fresh)["params.policy"]["actor.mu.weight"])
 
 
 class NoiseRecorder(BaseCallback):
@@ -458,16 +449,6 @@ def test_load_restores_td_statistics_that_change_the_update(tmp_path: Path) -> N
     assert float(loaded.log_ent_coef.item()) == float(model.log_ent_coef.item())  # type: ignore[union-attr]
 
 
-def test_determinism_under_a_seed() -> None:
-    states = []
-    for seed in (7, 7, 8):
-        model = IRRL("MlpPolicy", toy(terminate_prob=0.1), seed=seed, policy_kwargs={"net_arch": [16, 16]})
-        model.learn(250)
-        states.append(learner_state(model))
-    assert_same_state(states[0], states[1])
-    assert not th.equal(states[0]["policy.actor.mu.weight"], states[2]["policy.actor.mu.weight"])
-
-
 def test_critic_burn_in_freezes_actor_and_temperature_only() -> None:
     model = IRRL("MlpPolicy", toy(terminate_prob=0.1), seed=3, critic_burn_in=40, policy_kwargs={"net_arch": [16, 16]})
     actor0 = {k: v.clone() for k, v in model.actor.state_dict().items()}
@@ -495,25 +476,6 @@ def test_rejects_a_bad_residual_penalty(bad: float) -> None:
 def test_rejects_several_envs() -> None:
     with pytest.raises(ValueError, match=r"multiple envs|single"):
         IRRL("MlpPolicy", make_vec_env(lambda: toy(), n_envs=2))
-
-
-def test_rejects_nan_reward_before_any_parameter_change() -> None:
-    model = IRRL("MlpPolicy", toy(nan_reward_at=1), seed=0, policy_kwargs={"net_arch": [8, 8]})
-    before = {k: v.clone() for k, v in model.policy.state_dict().items()}
-    log_alpha = model.log_ent_coef.detach().clone()  # type: ignore[union-attr]
-    with pytest.raises(ValueError, match=r"non-finite.*reward"):
-        model.learn(5)
-    for key, value in model.policy.state_dict().items():
-        assert th.equal(value, before[key]), key
-    assert th.equal(model.log_ent_coef.detach(), log_alpha)  # type: ignore[union-attr]
-    assert model._n_updates == 0 and model.td_scaler.reward.count == 0
-
-
-def test_rejects_nan_observation() -> None:
-    model = IRRL("MlpPolicy", toy(nan_obs_on_reset=True), seed=0, policy_kwargs={"net_arch": [8, 8]})
-    with pytest.raises(ValueError, match=r"non-finite.*observation"):
-        model.learn(5)
-    assert model._n_updates == 0
 
 
 def test_learn_without_budget_until_callback_stops() -> None:

@@ -7,7 +7,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
-from irrl_state import assert_same_state, learner_state
+from conftest import assert_same_state, learner_state
 
 from sb3_irrl import IRRL
 from sb3_irrl.algorithms.irrl import BatchedIRRL
@@ -107,7 +107,7 @@ def test_exported_learner_loads_and_continues_as_the_batched_one(tmp_path: Path)
         model.learn(60, reset_num_timesteps=False)
     after, after_loaded = learner_state(exported), learner_state(loaded)
     assert_same_state(after, after_loaded)
-    assert after["counters"][:2] == (180, 180)
+    assert (after["num_timesteps"], after["_n_updates"]) == (180, 180)
 
 
 def test_batched_learning_continues_and_stops_on_a_callback() -> None:

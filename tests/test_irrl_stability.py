@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
-from irrl_state import assert_same_state, learner_state
+from conftest import assert_same_state, learner_state
 
 from sb3_irrl import IRRL
 from sb3_irrl.common.normalization import InputNormalizer, WelfordStatistics

@@ -260,18 +260,6 @@ def test_save_load_predictions_and_continued_learning(algo: Any, tmp_path: Path)
     assert_same_params(params_of(model), params_of(loaded))
 
 
-@pytest.mark.parametrize("algo", ALGOS)
-def test_determinism_under_a_seed(algo: Any) -> None:
-    results = []
-    for _ in range(2):
-        model = algo("MlpPolicy", make_toy(), seed=7, policy_kwargs=tiny())
-        model.learn(80)
-        obs = np.linspace(-1, 1, 9, dtype=np.float32).reshape(3, 3)
-        results.append((params_of(model), model.predict(obs, deterministic=True)[0]))
-    assert_same_params(results[0][0], results[1][0])
-    np.testing.assert_array_equal(results[0][1], results[1][1])
-
-
 # -------------------------------------------------------------------------------------------------- logging
 class Capture(KVWriter):
     def __init__(self) -> None:

@@ -77,7 +77,9 @@ class StreamAC(BaseAlgorithm):
     ``V(s')`` on time-outs instead (SB3's convention). The reference's time feature (``AddTimeInfo``) is an
     environment wrapper there and is not built in: add it to the environment if wanted (see
     ``benchmarks/stream_ac_pendulum.py``). A new ``learn()`` that resets the environment also zeroes the
-    traces and the reward trace (a new episode starts).
+    traces and the reward trace (a new episode starts). A NaN or inf in an observation or a reward raises a
+    ``ValueError`` before the observation statistics, the reward scaler, the traces or the weights take anything
+    from it; the next ``learn()`` then starts a new episode.
 
     :param policy: The policy model (``"MlpPolicy"``, ``"MultiInputPolicy"``, ``"GNNPolicy"`` or a class).
     :param env: The environment (one environment only).
