@@ -16,6 +16,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorch
 from stable_baselines3.common.utils import FloatSchedule
 
 from sb3_irrl.algorithms.irrl.actor_critic import QCritic, SquashedGaussianActor, squashed_gaussian_log_prob
+from sb3_irrl.algorithms.irrl.arguments import check_learner_arguments, parse_ent_coef
 from sb3_irrl.algorithms.irrl.defaults import defaults_for, merge_policy_kwargs
 from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
 from sb3_irrl.algorithms.irrl.functional import UpdateLosses, UpdateState, ar1_noise, irrl_update, td_scale_step
@@ -218,27 +219,18 @@ class IRRL(OffPolicyAlgorithm):
             )
         except AssertionError as error:  # SB3 checks the action space with assert
             raise ValueError(f"IRRL: {error}") from error
-        if not 0.0 <= gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {gamma}")
+        checked = check_learner_arguments(
+            gamma, critic_burn_in, residual_penalty, noise_correlation, actor_averaging, log_std_max_final
+        )
         self.actor_learning_rate = actor_learning_rate
         self.ent_coef_learning_rate = ent_coef_learning_rate
         self.ent_coef = ent_coef
         self.target_entropy = target_entropy
-        if critic_burn_in < 0:
-            raise ValueError(f"critic_burn_in must be >= 0, got {critic_burn_in}")
-        self.critic_burn_in = int(critic_burn_in)
-        if not (np.isfinite(residual_penalty) and residual_penalty >= 0.0):
-            raise ValueError(f"residual_penalty must be a finite number >= 0, got {residual_penalty}")
-        self.residual_penalty = float(residual_penalty)
-        if not 0.0 <= noise_correlation < 1.0:
-            raise ValueError(f"noise_correlation must be in [0, 1), got {noise_correlation}")
-        self.noise_correlation = float(noise_correlation)
-        if not 0.0 <= actor_averaging <= 1.0:
-            raise ValueError(f"actor_averaging must be in [0, 1], got {actor_averaging}")
-        self.actor_averaging = float(actor_averaging)
-        if log_std_max_final is not None and not np.isfinite(log_std_max_final):
-            raise ValueError(f"log_std_max_final must be a finite number or None, got {log_std_max_final}")
-        self.log_std_max_final = None if log_std_max_final is None else float(log_std_max_final)
+        self.critic_burn_in = checked.critic_burn_in
+        self.residual_penalty = checked.residual_penalty
+        self.noise_correlation = checked.noise_correlation
+        self.actor_averaging = checked.actor_averaging
+        self.log_std_max_final = checked.log_std_max_final
         # the AR(1) exploration noise of the current episode (learner state: saved, None at episode starts)
         self.exploration_noise: th.Tensor | None = None
         #: the generator of the exploration noise (not saved); None: torch's global generator (seeded by ``seed``)
@@ -286,18 +278,12 @@ class IRRL(OffPolicyAlgorithm):
         else:
             self.target_entropy = float(self.target_entropy)
 
-        if isinstance(self.ent_coef, str):
-            if not self.ent_coef.startswith("auto"):
-                raise ValueError(f"ent_coef must be 'auto', 'auto_<float>' or a float, got {self.ent_coef!r}")
-            init_value = float(self.ent_coef.split("_")[1]) if "_" in self.ent_coef else 1.0
-            if not init_value > 0.0:
-                raise ValueError(f"The initial value of ent_coef must be > 0, got {init_value}")
+        learned, init_value = parse_ent_coef(self.ent_coef)  # type: ignore[arg-type]
+        if learned:
             self.log_ent_coef = th.log(th.full((1,), init_value, device=self.device)).requires_grad_(True)
             self.ent_coef_optimizer = self.policy._make_optimizer([self.log_ent_coef], self.ent_coef_lr_schedule(1))  # type: ignore[list-item]
         else:
-            if not float(self.ent_coef) >= 0.0:
-                raise ValueError(f"A fixed ent_coef must be >= 0, got {self.ent_coef}")
-            self.ent_coef_tensor = th.tensor(float(self.ent_coef), device=self.device)
+            self.ent_coef_tensor = th.tensor(init_value, device=self.device)
 
         self._actor_params = list(self.actor.parameters())
         self._critic_params = list(self.critic.parameters())

@@ -1,0 +1,71 @@
+"""IRRL's argument checks: each value against its valid range, with a message naming the argument."""
+
+import math
+from typing import NamedTuple
+
+__all__ = ["LearnerArguments", "check_learner_arguments", "parse_ent_coef"]
+
+
+class LearnerArguments(NamedTuple):
+    """The checked learner arguments of :class:`~sb3_irrl.algorithms.irrl.IRRL`, converted to plain numbers."""
+
+    gamma: float
+    critic_burn_in: int
+    residual_penalty: float
+    noise_correlation: float
+    actor_averaging: float
+    log_std_max_final: float | None
+
+
+def check_learner_arguments(
+    gamma: float,
+    critic_burn_in: int,
+    residual_penalty: float,
+    noise_correlation: float,
+    actor_averaging: float,
+    log_std_max_final: float | None,
+) -> LearnerArguments:
+    """
+    Check IRRL's learner arguments (see :class:`~sb3_irrl.algorithms.irrl.IRRL` for their meaning).
+
+    :return: the arguments as plain numbers
+    :raises ValueError: naming the first argument outside its valid range
+    """
+    if not 0.0 <= gamma <= 1.0:
+        raise ValueError(f"gamma must be in [0, 1], got {gamma}")
+    if critic_burn_in < 0:
+        raise ValueError(f"critic_burn_in must be >= 0, got {critic_burn_in}")
+    if not (math.isfinite(residual_penalty) and residual_penalty >= 0.0):
+        raise ValueError(f"residual_penalty must be a finite number >= 0, got {residual_penalty}")
+    if not 0.0 <= noise_correlation < 1.0:
+        raise ValueError(f"noise_correlation must be in [0, 1), got {noise_correlation}")
+    if not 0.0 <= actor_averaging <= 1.0:
+        raise ValueError(f"actor_averaging must be in [0, 1], got {actor_averaging}")
+    if log_std_max_final is not None and not math.isfinite(log_std_max_final):
+        raise ValueError(f"log_std_max_final must be a finite number or None, got {log_std_max_final}")
+    return LearnerArguments(
+        float(gamma),
+        int(critic_burn_in),
+        float(residual_penalty),
+        float(noise_correlation),
+        float(actor_averaging),
+        None if log_std_max_final is None else float(log_std_max_final),
+    )
+
+
+def parse_ent_coef(ent_coef: str | float) -> tuple[bool, float]:
+    """
+    :param ent_coef: ``"auto"`` (learned from 1), ``"auto_<x>"`` (learned from ``x``) or a float (fixed)
+    :return: whether the temperature is learned, and its initial (or fixed) value
+    :raises ValueError: for another string, an initial value <= 0 or a fixed value < 0
+    """
+    if isinstance(ent_coef, str):
+        if not ent_coef.startswith("auto"):
+            raise ValueError(f"ent_coef must be 'auto', 'auto_<float>' or a float, got {ent_coef!r}")
+        init_value = float(ent_coef.split("_")[1]) if "_" in ent_coef else 1.0
+        if not init_value > 0.0:
+            raise ValueError(f"The initial value of ent_coef must be > 0, got {init_value}")
+        return True, init_value
+    if not float(ent_coef) >= 0.0:
+        raise ValueError(f"A fixed ent_coef must be >= 0, got {ent_coef}")
+    return False, float(ent_coef)
