@@ -40,25 +40,26 @@ def saved_policy_class(path: str | pathlib.Path | io.BufferedIOBase) -> type | N
     return policy_class if isinstance(policy_class, type) else None
 
 
+#: Module of a policy class (or of one of its bases) -> the algorithm(s) whose policies it holds; by name, so
+#: that this module imports no algorithm.
+_POLICY_MODULES: tuple[tuple[str, str], ...] = (
+    ("sb3_irrl.algorithms.irrl.", "IRRL"),
+    ("sb3_irrl.algorithms.stream_ac.", "StreamAC"),
+    ("sb3_irrl.algorithms.sac1.", "SAC1 or SAC"),
+    ("sb3_irrl.algorithms.td3_1.", "TD3_1 or TD3"),
+    ("stable_baselines3.sac.", "SAC1 or SAC"),
+    ("stable_baselines3.td3.", "TD3_1 or TD3"),
+)
+
+
 def _holder(policy_class: type) -> str:
-    """The algorithm(s) whose policies ``policy_class`` is one of."""
-    from stable_baselines3.common.policies import ActorCriticPolicy
-    from stable_baselines3.sac.policies import SACPolicy
-    from stable_baselines3.td3.policies import TD3Policy
-
-    from sb3_irrl.algorithms.irrl.policies import IRRLPolicy
-    from sb3_irrl.algorithms.stream_ac.policies import StreamACPolicy
-
-    families: list[tuple[type, str]] = [
-        (IRRLPolicy, "IRRL"),
-        (StreamACPolicy, "StreamAC"),
-        (SACPolicy, "SAC1 or SAC"),
-        (TD3Policy, "TD3_1 or TD3"),
-        (ActorCriticPolicy, "PPO or A2C"),
-    ]
-    for base, name in families:
-        if issubclass(policy_class, base):
-            return name
+    """The algorithm(s) whose policies ``policy_class`` is one of (the first of its classes that is known)."""
+    for cls in policy_class.__mro__:
+        if cls.__module__ == "stable_baselines3.common.policies" and cls.__name__ == "ActorCriticPolicy":
+            return "PPO or A2C"
+        for prefix, name in _POLICY_MODULES:
+            if cls.__module__.startswith(prefix):
+                return name
     return f"another algorithm ({policy_class.__module__})"
 
 
