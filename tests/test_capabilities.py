@@ -58,6 +58,22 @@ def test_non_finite_data_is_refused_before_any_learner_state_changes(
     assert np.isfinite(action).all()
 
 
+@pytest.mark.parametrize("what", ["observation", "reward"])
+def test_irrl_input_statistics_are_untouched_by_non_finite_data(what: str) -> None:
+    env = BadData(pendulum(), what, math.nan, at_step=BAD_STEP)
+    model = IRRL("MlpPolicy", env, seed=0, policy_kwargs={"net_arch": [8, 8], "normalize_inputs": True}, device="cpu")
+    assert model.policy.obs_normalizer is not None
+    snapshot = SnapshotAt(BAD_STEP)
+    with pytest.raises(ValueError, match=rf"^IRRL: the (next )?{what} at step {BAD_STEP}"):
+        model.learn(60, callback=snapshot)
+    assert snapshot.state is not None
+    statistics = [key for key in snapshot.state["params.policy"] if key.startswith("obs_normalizer.")]
+    assert statistics  # the input statistics are part of the compared state
+    assert_same_state(snapshot.state, learner_state(model))
+    model.learn(10)
+    assert all_finite(learner_state(model))
+
+
 def test_non_finite_first_observation_is_refused(algo: type[BaseAlgorithm]) -> None:
     class NaNReset(BadData):
         def reset(self, **kwargs: Any) -> tuple[Any, dict]:
