@@ -1,5 +1,7 @@
 """Incremental Residual Reinforcement Learning (IRRL) as a Stable-Baselines3 algorithm."""
 
+import io
+import pathlib
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -14,26 +16,21 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorch
 from stable_baselines3.common.utils import FloatSchedule
 
 from sb3_irrl.algorithms.irrl.actor_critic import QCritic, SquashedGaussianActor, squashed_gaussian_log_prob
+from sb3_irrl.algorithms.irrl.arguments import check_learner_arguments, parse_ent_coef
 from sb3_irrl.algorithms.irrl.defaults import defaults_for, merge_policy_kwargs
 from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
 from sb3_irrl.algorithms.irrl.functional import UpdateLosses, UpdateState, ar1_noise, irrl_update, td_scale_step
 from sb3_irrl.algorithms.irrl.policies import GNNPolicy, IRRLPolicy, MlpPolicy, MultiInputPolicy
+from sb3_irrl.common.finite import check_finite, require_env
 from sb3_irrl.common.interrupt import defer_sigint
+from sb3_irrl.common.progress import add_progress_bar
+from sb3_irrl.common.saved_model import check_saved_algorithm
 from sb3_irrl.common.td_scaling import ScaleTDError
 
 SelfIRRL = TypeVar("SelfIRRL", bound="IRRL")
 
 #: ``learn(total_timesteps=None)``: a step budget no run reaches (continual learning until stopped).
 CONTINUAL_TIMESTEPS = 2**62
-
-
-def _check_finite(value: np.ndarray | dict[str, np.ndarray], what: str) -> None:
-    if isinstance(value, dict):
-        for key, array in value.items():
-            if not np.isfinite(array).all():
-                raise ValueError(f"IRRL got a non-finite (NaN or inf) {what}[{key!r}]: {array!r}")
-    elif not np.isfinite(value).all():
-        raise ValueError(f"IRRL got a non-finite (NaN or inf) {what}: {value!r}")
 
 
 class IRRL(OffPolicyAlgorithm):
@@ -206,57 +203,55 @@ class IRRL(OffPolicyAlgorithm):
         if residual_penalty_mean_rate is None:
             residual_penalty_mean_rate = defaults["residual_penalty_mean_rate"]
         policy_kwargs = merge_policy_kwargs(defaults["policy_kwargs"], policy_kwargs)
-        super().__init__(
-            policy,
-            env,
-            learning_rate,
-            buffer_size=1,
-            learning_starts=0,
-            batch_size=1,
-            tau=1.0,
-            gamma=gamma,
-            train_freq=(1, "step"),
-            gradient_steps=1,
-            action_noise=None,
-            replay_buffer_class=None,
-            replay_buffer_kwargs=None,
-            optimize_memory_usage=False,
-            n_steps=1,
-            policy_kwargs=policy_kwargs,
-            stats_window_size=stats_window_size,
-            tensorboard_log=tensorboard_log,
-            verbose=verbose,
-            device=device,
-            seed=seed,
-            use_sde=False,
-            sde_support=False,
-            supported_action_spaces=(spaces.Box,),
-            support_multi_env=False,
+        try:
+            super().__init__(
+                policy,
+                env,
+                learning_rate,
+                buffer_size=1,
+                learning_starts=0,
+                batch_size=1,
+                tau=1.0,
+                gamma=gamma,
+                train_freq=(1, "step"),
+                gradient_steps=1,
+                action_noise=None,
+                replay_buffer_class=None,
+                replay_buffer_kwargs=None,
+                optimize_memory_usage=False,
+                n_steps=1,
+                policy_kwargs=policy_kwargs,
+                stats_window_size=stats_window_size,
+                tensorboard_log=tensorboard_log,
+                verbose=verbose,
+                device=device,
+                seed=seed,
+                use_sde=False,
+                sde_support=False,
+                supported_action_spaces=(spaces.Box,),
+                support_multi_env=False,
+            )
+        except AssertionError as error:  # SB3 checks the action space with assert
+            raise ValueError(f"IRRL: {error}") from error
+        checked = check_learner_arguments(
+            gamma,
+            critic_burn_in,
+            residual_penalty,
+            residual_penalty_mean_rate,
+            noise_correlation,
+            actor_averaging,
+            log_std_max_final,
         )
-        if not 0.0 <= gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {gamma}")
         self.actor_learning_rate = actor_learning_rate
         self.ent_coef_learning_rate = ent_coef_learning_rate
         self.ent_coef = ent_coef
         self.target_entropy = target_entropy
-        if critic_burn_in < 0:
-            raise ValueError(f"critic_burn_in must be >= 0, got {critic_burn_in}")
-        self.critic_burn_in = int(critic_burn_in)
-        if not (np.isfinite(residual_penalty) and residual_penalty >= 0.0):
-            raise ValueError(f"residual_penalty must be a finite number >= 0, got {residual_penalty}")
-        self.residual_penalty = float(residual_penalty)
-        if not (np.isfinite(residual_penalty_mean_rate) and 0.0 <= residual_penalty_mean_rate <= 1.0):
-            raise ValueError(f"residual_penalty_mean_rate must be in [0, 1], got {residual_penalty_mean_rate}")
-        self.residual_penalty_mean_rate = float(residual_penalty_mean_rate)
-        if not 0.0 <= noise_correlation < 1.0:
-            raise ValueError(f"noise_correlation must be in [0, 1), got {noise_correlation}")
-        self.noise_correlation = float(noise_correlation)
-        if not 0.0 <= actor_averaging <= 1.0:
-            raise ValueError(f"actor_averaging must be in [0, 1], got {actor_averaging}")
-        self.actor_averaging = float(actor_averaging)
-        if log_std_max_final is not None and not np.isfinite(log_std_max_final):
-            raise ValueError(f"log_std_max_final must be a finite number or None, got {log_std_max_final}")
-        self.log_std_max_final = None if log_std_max_final is None else float(log_std_max_final)
+        self.critic_burn_in = checked.critic_burn_in
+        self.residual_penalty = checked.residual_penalty
+        self.residual_penalty_mean_rate = checked.residual_penalty_mean_rate
+        self.noise_correlation = checked.noise_correlation
+        self.actor_averaging = checked.actor_averaging
+        self.log_std_max_final = checked.log_std_max_final
         # the AR(1) exploration noise of the current episode (learner state: saved, None at episode starts)
         self.exploration_noise: th.Tensor | None = None
         #: the generator of the exploration noise (not saved); None: torch's global generator (seeded by ``seed``)
@@ -306,24 +301,25 @@ class IRRL(OffPolicyAlgorithm):
         else:
             self.target_entropy = float(self.target_entropy)
 
-        if isinstance(self.ent_coef, str):
-            if not self.ent_coef.startswith("auto"):
-                raise ValueError(f"ent_coef must be 'auto', 'auto_<float>' or a float, got {self.ent_coef!r}")
-            init_value = float(self.ent_coef.split("_")[1]) if "_" in self.ent_coef else 1.0
-            if not init_value > 0.0:
-                raise ValueError(f"The initial value of ent_coef must be > 0, got {init_value}")
+        learned, init_value = parse_ent_coef(self.ent_coef)  # type: ignore[arg-type]
+        if learned:
             self.log_ent_coef = th.log(th.full((1,), init_value, device=self.device)).requires_grad_(True)
             self.ent_coef_optimizer = self.policy._make_optimizer([self.log_ent_coef], self.ent_coef_lr_schedule(1))  # type: ignore[list-item]
         else:
-            if not float(self.ent_coef) >= 0.0:
-                raise ValueError(f"A fixed ent_coef must be >= 0, got {self.ent_coef}")
-            self.ent_coef_tensor = th.tensor(float(self.ent_coef), device=self.device)
+            self.ent_coef_tensor = th.tensor(init_value, device=self.device)
 
         self._actor_params = list(self.actor.parameters())
         self._critic_params = list(self.critic.parameters())
         # floating observations are fed in the parameters' dtype (float64 learners read float32 spaces)
         self._obs_float_dtype = th.empty((), dtype=self._actor_params[0].dtype).numpy().dtype
         self._pending: tuple[PyTorchObs, th.Tensor, th.Tensor] | None = None
+        space = self.observation_space
+        if isinstance(space, spaces.Dict):
+            self._discrete_obs_keys: tuple[str, ...] = tuple(
+                key for key, sub in space.spaces.items() if isinstance(sub, spaces.Discrete)
+            )
+        else:
+            self._discrete_obs_keys = ("",) if isinstance(space, spaces.Discrete) else ()
         self._steppers: tuple[FastAdamStep, FastAdamStep, FastAdamStep | None] | None = None
         self._reset_log_stats()
         self._interrupt_requested = False
@@ -361,6 +357,7 @@ class IRRL(OffPolicyAlgorithm):
             "_steppers",
             "noise_generator",
             "_learn_callback",
+            "_discrete_obs_keys",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
@@ -369,6 +366,22 @@ class IRRL(OffPolicyAlgorithm):
             state_dicts.append("ent_coef_optimizer")
             return state_dicts, ["log_ent_coef"]
         return state_dicts, ["ent_coef_tensor"]
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfIRRL],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfIRRL:
+        """SB3's :meth:`~stable_baselines3.common.base_class.BaseAlgorithm.load`, refusing a file saved by another
+        algorithm with a message naming it."""
+        check_saved_algorithm(path, cls.__name__, IRRLPolicy)
+        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     # ---------------------------------------------------------------------------------------------- internals
     def _obs_to_tensor(self, obs: np.ndarray | dict[str, np.ndarray]) -> PyTorchObs:
@@ -385,6 +398,15 @@ class IRRL(OffPolicyAlgorithm):
         if isinstance(obs, dict):
             return {key: th.from_numpy(copy(value)).to(self.device) for key, value in obs.items()}
         return th.from_numpy(copy(obs)).to(self.device)
+
+    def _refuse_non_finite(self, value: Any, what: str) -> None:
+        """Raise on NaN/inf in ``value``; the environment then starts afresh at the next ``learn()``."""
+        try:
+            check_finite(value, what, "IRRL", self.num_timesteps)
+        except ValueError:
+            self._last_obs = None  # type: ignore[assignment]
+            self._pending = None
+            raise
 
     @staticmethod
     def _cat_obs(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
@@ -429,7 +451,7 @@ class IRRL(OffPolicyAlgorithm):
         statistics) and the exploration noise (the AR(1) process of ``noise_correlation``, else fresh noise).
         """
         assert self._last_obs is not None, "self._last_obs was not set"
-        _check_finite(self._last_obs, "observation")  # type: ignore[arg-type]
+        self._refuse_non_finite(self._last_obs, "observation")
         obs = self._obs_to_tensor(self._last_obs)  # type: ignore[arg-type]
         normalizer = self.policy.obs_normalizer
         if normalizer is not None:  # the statistics include the observation acted on (streaming-drl's order)
@@ -456,12 +478,18 @@ class IRRL(OffPolicyAlgorithm):
         """
         buffer = self.replay_buffer
         assert buffer is not None and buffer.buffer_size == 1
+        # the buffer stores a Discrete observation as (1, 1), the VecEnv (and the policy) use (1,)
+        discrete = self._discrete_obs_keys
         if isinstance(buffer, DictReplayBuffer):
             obs_np: Any = {key: value[0] for key, value in buffer.observations.items()}
             next_np: Any = {key: value[0] for key, value in buffer.next_observations.items()}
+            for key in discrete:
+                obs_np[key], next_np[key] = obs_np[key].reshape(1), next_np[key].reshape(1)
         else:
             assert isinstance(buffer, ReplayBuffer)
             obs_np, next_np = buffer.observations[0], buffer.next_observations[0]
+            if discrete:
+                obs_np, next_np = obs_np.reshape(1), next_np.reshape(1)
         reward = buffer.rewards[0]
         done = bool(buffer.dones[0, 0])
         # a time-limit truncation is not a termination: the update bootstraps
@@ -471,8 +499,8 @@ class IRRL(OffPolicyAlgorithm):
             obs_np = buffer._normalize_obs(obs_np, env)
             next_np = buffer._normalize_obs(next_np, env)
             reward = buffer._normalize_reward(reward, env)
-        _check_finite(reward, "reward")
-        _check_finite(next_np, "next observation")
+        self._refuse_non_finite(reward, "reward")
+        self._refuse_non_finite(next_np, "next observation")
         return obs_np, next_np, float(reward[0]), terminated, done
 
     def _executed_sample(self, obs: PyTorchObs, buffer_action: np.ndarray) -> tuple[th.Tensor, th.Tensor]:
@@ -615,7 +643,10 @@ class IRRL(OffPolicyAlgorithm):
         if reset_num_timesteps or self._last_obs is None:
             self.episode_return = 0.0  # the environment is reset: a new episode starts
             self.exploration_noise = None
+        require_env(self)
         self._pending = None
+        if progress_bar and total_timesteps >= CONTINUAL_TIMESTEPS:  # no budget: a running count, no total
+            callback, progress_bar = add_progress_bar(callback), False
         total_timesteps, callback = super()._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
@@ -675,4 +706,5 @@ class IRRL(OffPolicyAlgorithm):
         finally:
             self._interrupt_requested = False
             self._learn_callback = None
+            self._pending = None  # a step's actor graph, left when a callback stopped learning before its update
         return self
