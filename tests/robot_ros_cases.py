@@ -71,7 +71,7 @@ def private_network() -> None:
 class Probe:
     """An rclpy node in this process: records /cmd_vel and publishes on demand."""
 
-    def __init__(self, config: RobotConfig) -> None:
+    def __init__(self, config: RobotConfig, watch: str | None = None) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
@@ -97,11 +97,39 @@ class Probe:
         self.node.create_subscription(
             pose_type, config.topics.pose.name, lambda _m: self.pose_times.append(time.time()), ros_io.qos(config.topics.pose)
         )
+        #: receipt times of implausible messages on the watched input (``watch``: pose, odom or detections)
+        self.bad_times: list[float] = []
+        if watch is not None:
+            self._watch(config, watch)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = False
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
+
+    def _watch(self, config: RobotConfig, name: str) -> None:
+        from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
+        from nav_msgs.msg import Odometry
+
+        from sb3_irrl.robot import ros_io
+        from sb3_irrl.robot.validation import InputLimits, check_detections, check_pose, check_twist
+
+        limits = InputLimits.from_config(config)
+        topic = getattr(config.topics, name)
+
+        def bad(msg: Any) -> bool:
+            if name == "pose":
+                return check_pose(ros_io.pose2d_from_msg(msg.pose.pose), limits) is not None
+            if name == "odom":
+                return check_twist(ros_io.read_twist(msg.twist), limits) is not None
+            return check_detections(ros_io.poses_from_pose_array(msg), limits, in_map=False) is not None
+
+        def on_message(msg: Any) -> None:
+            if bad(msg):
+                self.bad_times.append(time.time())
+
+        msg_type = {"pose": PoseWithCovarianceStamped, "odom": Odometry, "detections": PoseArray}[name]
+        self.node.create_subscription(msg_type, topic.name, on_message, ros_io.qos(topic))
 
     def _on_cmd(self, msg: Any) -> None:
         from sb3_irrl.robot.ros_io import read_twist
@@ -198,11 +226,11 @@ class Learner:
         for line in self.process.stdout:
             self.lines.append((time.time(), line.strip()))
 
-    def wait_for(self, prefix: str, timeout: float) -> str:
+    def wait_for(self, prefix: str, timeout: float, since: float = -math.inf) -> str:
         deadline = time.time() + timeout
         while time.time() < deadline:
-            for _, line in list(self.lines):
-                if line.startswith(prefix):
+            for t, line in list(self.lines):
+                if line.startswith(prefix) and t >= since:
                     return line
             if self.process.poll() is not None:
                 break
@@ -388,6 +416,53 @@ def test_faults_stop_the_robot_within_half_a_second(sim_robot: SimRobot, fault: 
             probe.close()
 
 
+@pytest.mark.parametrize("bad_input", ["pose", "odom", "detections"])
+def test_bad_sensor_data_is_rejected(sim_robot: SimRobot, bad_input: str) -> None:
+    """NaN, inf and far-off values on one input in bursts of one message, 0.15 s and 1 s: every bad message is
+    rejected and counted; the short bursts leave the episode running; the long one stops the robot within 0.5 s
+    of its first bad message and aborts the episode; the learner goes on to the next episode and drives again."""
+    cfg = base_config()
+    probe = Probe(cfg, watch=bad_input)
+    learner = Learner(cfg, "--speed", "0.3")
+    try:
+        learner.wait_for("SAFETY_PID", 60)
+        wait_moving(sim_robot)
+        t_first = probe.send_control({"corrupt": {"input": bad_input, "seconds": 0.0, "value": "nan"}})
+        time.sleep(0.5)
+        probe.send_control({"corrupt": {"input": bad_input, "seconds": 0.15, "value": "inf"}})
+        time.sleep(0.6)
+        short_bursts = len(probe.bad_times)
+        assert short_bursts >= 2, f"the short bursts were not published ({short_bursts} bad messages seen)"
+        t_long = probe.send_control({"corrupt": {"input": bad_input, "seconds": 1.0, "value": "far"}})
+        # an episode ended by its input going stale alone would be the short bursts' doing (several inputs stale
+        # at once is this process starved on a loaded machine, which the gate rightly stops for too)
+        ended = [text for t, text in learner.lines if text.startswith("END") and t >= t_first]
+        assert not [text for text in ended if f'"stale inputs: {bad_input}"' in text], f"a short burst aborted: {ended}"
+        deadline = time.time() + 3.0
+        while time.time() < deadline and not [t for t in probe.bad_times if t >= t_long]:
+            time.sleep(0.01)
+        first_bad = min(t for t in probe.bad_times if t >= t_long)
+        latency = zero_latency(sim_robot, first_bad)
+        record(f"zero_after_bad_{bad_input}", latency)
+        assert latency < STOP_BUDGET, f"zero velocity {latency:.3f} s after the first bad {bad_input} message"
+        line = learner.wait_for("END aborted", 10, since=t_long)
+        counts = json.loads(line.split(" ", 2)[2])
+        seen = len(probe.bad_times)
+        assert counts["rejected"][bad_input] >= max(0.8 * seen, 5), (counts, seen)
+        assert counts["gate_rejected"][bad_input] >= 1, counts
+        assert "stale inputs" in counts["aborted"] and bad_input in counts["aborted"], counts
+        # the learner lives on: a new episode, the robot drives again
+        t_end = time.time()
+        deadline = time.time() + 40
+        while time.time() < deadline and not [1 for t, text in learner.lines if text == "RESET" and t >= t_end]:
+            assert learner.process.poll() is None, "the learner exited"
+            time.sleep(0.05)
+        wait_moving(sim_robot)
+    finally:
+        learner.close()
+        probe.close()
+
+
 def _state(pid: int) -> str:
     try:
         with open(f"/proc/{pid}/status") as handle:
@@ -520,7 +595,12 @@ def learner_main(argv: list[str]) -> int:
                     nan_at = math.inf
                 _, _, terminated, truncated, info = env.step(action)
                 if terminated or truncated:
-                    print(f"END {info['outcome']}", flush=True)
+                    counts = {
+                        "rejected": info["rejected_inputs"],
+                        "gate_rejected": info["safety"].get("rejected_inputs", {}),
+                        "aborted": info.get("aborted", ""),
+                    }
+                    print(f"END {info['outcome']} {json.dumps(counts)}", flush=True)
                     break
     finally:
         env.close()

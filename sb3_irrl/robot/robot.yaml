@@ -27,6 +27,11 @@ safety:
   proximity_stop: 0.0
   spawn_process: true
   stop_repeats: 3
+  arena: null
+  arena_margin: 20.0
+  max_measured_speed: 3.0
+  max_measured_angular: 6.0
+  max_detection_range: 50.0
 episode:
   goal_source: shuttle
   shuttle_points:

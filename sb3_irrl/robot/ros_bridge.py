@@ -22,6 +22,7 @@ import numpy as np
 
 from sb3_irrl.robot.config import RobotConfig
 from sb3_irrl.robot.hybrid import DetectionTracker, laser_to_map
+from sb3_irrl.robot.validation import InputLimits, check_detections, check_pose, check_twist
 
 __all__ = ["Inputs", "RosBridge"]
 
@@ -40,6 +41,8 @@ class Inputs:
         self.goal_time = -math.inf
         self.safety: dict[str, Any] = {}
         self.safety_time = -math.inf
+        #: messages rejected by the plausibility checks, per input (:mod:`sb3_irrl.robot.validation`)
+        self.rejected: dict[str, int] = {"pose": 0, "odom": 0, "detections": 0}
 
 
 class RosBridge:
@@ -56,6 +59,7 @@ class RosBridge:
         self.config = config
         self.tracker = tracker
         self.inputs = Inputs()
+        self.limits = InputLimits.from_config(config)
         self.closed = False
         self.callback_errors = 0
         self.safety_process: subprocess.Popen[bytes] | None = None
@@ -137,22 +141,41 @@ class RosBridge:
         )
 
     # ------------------------------------------------------------------ callbacks (executor thread)
+    def _reject(self, name: str, reason: str) -> None:
+        """Count and log an implausible message; its input keeps its last good value and time (so goes stale)."""
+        with self.inputs.lock:
+            self.inputs.rejected[name] += 1
+            count = self.inputs.rejected[name]
+        self.node.get_logger().warning(f"rejected {name} message #{count}: {reason}", throttle_duration_sec=1.0)
+
     def _on_pose(self, msg: Any) -> None:
         pose = self._ros_io.pose2d_from_msg(msg.pose.pose)
+        reason = check_pose(pose, self.limits)
+        if reason is not None:
+            self._reject("pose", reason)
+            return
         with self.inputs.lock:
             self.inputs.pose = pose
             self.inputs.pose_time = time.monotonic()
 
     def _on_odom(self, msg: Any) -> None:
-        twist = msg.twist.twist
+        twist = self._ros_io.read_twist(msg.twist)
+        reason = check_twist(twist, self.limits)
+        if reason is not None:
+            self._reject("odom", reason)
+            return
         with self.inputs.lock:
-            self.inputs.twist = (float(twist.linear.x), float(twist.linear.y), float(twist.angular.z))
+            self.inputs.twist = twist
             self.inputs.odom_time = time.monotonic()
 
     def _on_detections(self, msg: Any) -> None:
         now = time.monotonic()
         points = self._ros_io.poses_from_pose_array(msg)
         cfg = self.config
+        reason = check_detections(points, self.limits, in_map=msg.header.frame_id == cfg.frames.map)
+        if reason is not None:
+            self._reject("detections", reason)
+            return
         with self.inputs.lock:
             self.inputs.detections_time = now
             pose = self.inputs.pose
@@ -212,7 +235,13 @@ class RosBridge:
                 "track_ids": list(ids),
                 "track_positions": positions.copy(),
                 "track_velocities": velocities.copy(),
+                "rejected": dict(inp.rejected),
             }
+
+    def reset_tracks(self) -> None:
+        """Forget every tracked person (a new episode starts with no history)."""
+        with self.inputs.lock:
+            self.tracker.reset()
 
     def check_safety_process(self) -> None:
         """Raise if the gate's process has exited."""

@@ -28,8 +28,10 @@ test case ``k``).
 **info** of a step: the simulator's keys (``is_success``, ``collision``, ``timeout``, ``min_dist``, and
 ``nav_time``/``outcome`` at the end), plus ``executed_action``, ``invalid_action``, ``late``,
 ``control_latency`` (s from the previous observation to this command), ``n_virtual``, ``n_detected``,
-``n_humans_dropped`` (pedestrians beyond ``max_humans``), ``stale_inputs``, ``safety`` (the gate's last status),
-and ``aborted`` when stale inputs ended the episode.
+``n_humans_dropped`` (pedestrians beyond ``max_humans``), ``stale_inputs``, ``rejected_inputs`` (implausible
+messages so far, per input: NaN/inf, a pose outside the arena, see :mod:`sb3_irrl.robot.validation`; they do not
+refresh their input, which then goes stale), ``safety`` (the gate's last status), and ``aborted`` when stale
+inputs ended the episode.
 """
 
 from __future__ import annotations
@@ -240,6 +242,7 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         ep = self.config.episode
         self.stop()
         self.crowd.clear()  # the last episode's virtual pedestrians leave the scene
+        self.bridge.reset_tracks()  # and the tracked people's history (a NaN velocity must never outlive it)
         deadline = time.monotonic() + ep.reset_timeout
         snap = self.wait_ready()
         self._update_robot(snap)
@@ -385,6 +388,7 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
                 "late": late,
                 "control_latency": latency,
                 "stale_inputs": stale,
+                "rejected_inputs": snap["rejected"],
                 "safety": snap["safety"],
                 "robot_start": robot_start,
             }

@@ -88,9 +88,8 @@ def fill_pose(pose: Any, x: float, y: float, yaw: float) -> None:
 
 
 def poses_from_pose_array(msg: Any) -> np.ndarray:
-    """(N, 2) ``x, y`` of a PoseArray's poses (non-finite rows dropped)."""
-    points = np.array([[p.position.x, p.position.y] for p in msg.poses], dtype=np.float64).reshape(-1, 2)
-    return points[np.isfinite(points).all(axis=1)]
+    """(N, 2) ``x, y`` of a PoseArray's poses, every row as received (NaN rows too: the caller checks them)."""
+    return np.array([[p.position.x, p.position.y] for p in msg.poses], dtype=np.float64).reshape(-1, 2)
 
 
 def make_markers(

@@ -33,8 +33,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from sb3_irrl.common.process import set_parent_death_signal
 from sb3_irrl.robot.config import RobotConfig, SafetyConfig
+from sb3_irrl.robot.validation import InputLimits, check_detections, check_pose, check_twist
 
 __all__ = ["GateOutput", "SafetyGate", "SafetyNode", "main", "set_parent_death_signal"]
 
@@ -187,6 +190,7 @@ class SafetyNode:
 
         self.config = config
         self.clock = clock
+        self._ros_io = ros_io
         self.gate = SafetyGate(config.safety)
         self._own_node = node is None
         if node is None:
@@ -198,15 +202,11 @@ class SafetyNode:
         self._cmd_pub, self._make_cmd = ros_io.command_publisher(node, config)
         self._status_pub = node.create_publisher(String, topics.safety_status.name, ros_io.qos(topics.safety_status))
         self._String = String
-        node.create_subscription(
-            PoseWithCovarianceStamped,
-            topics.pose.name,
-            lambda _m: self.gate.input_received("pose", self.clock()),
-            ros_io.qos(topics.pose),
-        )
-        node.create_subscription(
-            Odometry, topics.odom.name, lambda _m: self.gate.input_received("odom", self.clock()), ros_io.qos(topics.odom)
-        )
+        self.limits = InputLimits.from_config(config)
+        #: messages rejected by the plausibility checks, per input (they do not count as received)
+        self.rejected: dict[str, int] = {"pose": 0, "odom": 0, "detections": 0}
+        node.create_subscription(PoseWithCovarianceStamped, topics.pose.name, self._on_pose, ros_io.qos(topics.pose))
+        node.create_subscription(Odometry, topics.odom.name, self._on_odom, ros_io.qos(topics.odom))
         node.create_subscription(PoseArray, topics.detections.name, self._on_detections, ros_io.qos(topics.detections))
         node.create_subscription(TwistStamped, topics.cmd_request.name, self._on_request, ros_io.qos(topics.cmd_request))
         self._timer = node.create_timer(1.0 / config.safety.rate_hz, self._tick)
@@ -217,12 +217,35 @@ class SafetyNode:
         self.last_output = GateOutput(0.0, 0.0, 0.0, False, "not started")
         self._closed = False
 
+    def _reject(self, name: str, reason: str) -> None:
+        self.rejected[name] += 1
+        self.node.get_logger().warning(f"rejected {name} message #{self.rejected[name]}: {reason}", throttle_duration_sec=1.0)
+
+    def _on_pose(self, msg: Any) -> None:
+        reason = check_pose(self._ros_io.pose2d_from_msg(msg.pose.pose), self.limits)
+        if reason is not None:
+            self._reject("pose", reason)
+            return
+        self.gate.input_received("pose", self.clock())
+
+    def _on_odom(self, msg: Any) -> None:
+        reason = check_twist(self._ros_io.read_twist(msg.twist), self.limits)
+        if reason is not None:
+            self._reject("odom", reason)
+            return
+        self.gate.input_received("odom", self.clock())
+
     def _on_detections(self, msg: Any) -> None:
         now = self.clock()
+        points = self._ros_io.poses_from_pose_array(msg)
+        reason = check_detections(points, self.limits, in_map=msg.header.frame_id == self.config.frames.map)
+        if reason is not None:
+            self._reject("detections", reason)
+            return
         self.gate.input_received("detections", now)
         if self.config.safety.proximity_stop > 0:
-            distances = [math.hypot(p.position.x, p.position.y) for p in msg.poses]
-            self.gate.nearest_person(min(distances) if distances else math.inf)
+            distances = np.hypot(points[:, 0], points[:, 1]) if len(points) else []
+            self.gate.nearest_person(float(min(distances)) if len(distances) else math.inf)
 
     def _on_request(self, msg: Any) -> None:
         self.request(msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z)
@@ -254,6 +277,7 @@ class SafetyNode:
                     "reason": out.reason,
                     "command": [out.vx, out.vy, out.wz],
                     "invalid_requests": self.gate.invalid_requests,
+                    "rejected_inputs": dict(self.rejected),
                 }
                 self._status_pub.publish(self._String(data=json.dumps(status)))
                 self._last_reason = out.reason

@@ -107,6 +107,12 @@ class SafetyConfig:
     :param spawn_process: the environment starts the gate as its own process (survives a killed learner and
         zeroes the robot); False runs it in the learner's process
     :param stop_repeats: zero commands published on shutdown (signals, close, exceptions)
+    :param arena: ``[xmin, xmax, ymin, ymax]`` of the map region a plausible pose lies in, m (None = the shuttle
+        points grown by ``arena_margin``); a pose outside is rejected like a NaN one (:mod:`sb3_irrl.robot.validation`)
+    :param arena_margin: margin around the shuttle points when ``arena`` is None, m
+    :param max_measured_speed: odometry with a larger planar speed is rejected, m/s
+    :param max_measured_angular: odometry with a larger ``|yaw rate|`` is rejected, rad/s
+    :param max_detection_range: a detection frame with a person farther from the laser is rejected, m
     """
 
     rate_hz: float = 20.0
@@ -121,6 +127,11 @@ class SafetyConfig:
     proximity_stop: float = 0.0
     spawn_process: bool = True
     stop_repeats: int = 3
+    arena: list[float] | None = None
+    arena_margin: float = 20.0
+    max_measured_speed: float = 3.0
+    max_measured_angular: float = 6.0
+    max_detection_range: float = 50.0
 
 
 @dataclass
@@ -212,7 +223,9 @@ class SimRobotConfig:
     :param detection_range: people farther than this from the laser are not detected, m
     :param seed: seed of the crowd and the noise
     :param control_topic: std_msgs/String JSON commands for tests and demos: ``{"mute": ["pose"]}`` stops
-        publishing those inputs, ``{"unmute": [...]}`` resumes, ``{"set_pose": [x, y, yaw]}`` moves the robot
+        publishing those inputs, ``{"unmute": [...]}`` resumes, ``{"set_pose": [x, y, yaw]}`` moves the robot,
+        ``{"corrupt": {"input": "pose", "seconds": 0.15, "value": "nan"}}`` publishes bad values on an input
+        (``"nan"``, ``"inf"`` or ``"far"``: far outside the arena) for that long, at least one message
     """
 
     physics_hz: float = 50.0
@@ -284,6 +297,15 @@ class RobotConfig:
                 raise ValueError(f"safety.required_inputs names {key!r}, which has no safety.input_timeouts entry")
         if s.proximity_stop < 0:
             raise ValueError(f"safety.proximity_stop must be >= 0, got {s.proximity_stop}")
+        for key in ("arena_margin", "max_measured_speed", "max_measured_angular", "max_detection_range"):
+            value = getattr(s, key)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"safety.{key} must be a positive finite number, got {value!r}")
+        arena = s.arena
+        if arena is not None and (
+            len(arena) != 4 or not all(math.isfinite(v) for v in arena) or arena[0] >= arena[1] or arena[2] >= arena[3]
+        ):
+            raise ValueError(f"safety.arena must be [xmin, xmax, ymin, ymax] with finite min < max, got {s.arena!r}")
         e = self.episode
         points = e.shuttle_points
         if len(points) != 2 or any(len(p) != 2 for p in points) or not all(math.isfinite(v) for p in points for v in p):

@@ -110,6 +110,8 @@ class SimRobotNode:
         from std_msgs.msg import String
 
         self.muted: set[str] = set()
+        #: input -> [until (monotonic s), messages still to corrupt, kind]: see :meth:`_corrupted`
+        self._corrupt: dict[str, list[Any]] = {}
         self.node.create_subscription(String, sim.control_topic, self._on_control, 10)
         self._ros_io = ros_io
 
@@ -152,6 +154,13 @@ class SimRobotNode:
         with self._lock:
             self.muted |= set(command.get("mute", []))
             self.muted -= set(command.get("unmute", []))
+            corrupt = command.get("corrupt")
+            if corrupt is not None:
+                name, kind = corrupt["input"], corrupt.get("value", "nan")
+                if name not in ("pose", "odom", "detections") or kind not in ("nan", "inf", "far"):
+                    self.node.get_logger().warning(f"ignored corrupt command {corrupt!r}")
+                else:
+                    self._corrupt[name] = [time.monotonic() + float(corrupt.get("seconds", 0.0)), 1, kind]
             if "set_pose" in command:
                 x, y, yaw = (float(v) for v in command["set_pose"])
                 self.base.x, self.base.y, self.base.yaw = x, y, yaw
@@ -168,9 +177,31 @@ class SimRobotNode:
                 command = (0.0, 0.0, 0.0)
             self.base.step(command, dt)
 
+    def _corrupted(self, name: str) -> str | None:
+        """The kind of bad value (``"nan"``, ``"inf"``, ``"far"``) to publish on ``name`` now, or None.
+
+        A ``{"corrupt": {"input": name, "seconds": s, "value": kind}}`` control message corrupts every message of
+        that input for ``s`` seconds, and at least one (``s = 0``: exactly one).
+        """
+        with self._lock:
+            entry = self._corrupt.get(name)
+            if entry is None:
+                return None
+            until, at_least, kind = entry
+            if at_least <= 0 and time.monotonic() >= until:
+                del self._corrupt[name]
+                return None
+            entry[1] = at_least - 1
+            return str(kind)
+
+    @staticmethod
+    def _bad_value(kind: str, good: float) -> float:
+        return {"nan": math.nan, "inf": math.inf}.get(kind, good + 1e4)
+
     def _publish_odom(self) -> None:
         if "odom" in self.muted:
             return
+        bad = self._corrupted("odom")
         msg = self._Odometry()
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id = self.config.frames.odom
@@ -179,16 +210,21 @@ class SimRobotNode:
             b = self.base
             self._ros_io.fill_pose(msg.pose.pose, b.x, b.y, b.yaw)
             msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.angular.z = b.vx, b.vy, b.wz
+        if bad is not None:
+            msg.twist.twist.linear.x = self._bad_value(bad, b.vx)
         self._odom_pub.publish(msg)
 
     def _publish_pose(self) -> None:
         if "pose" in self.muted:
             return
+        bad = self._corrupted("pose")
         msg = self._Pose()
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id = self.config.frames.map
         with self._lock:
             self._ros_io.fill_pose(msg.pose.pose, self.base.x, self.base.y, self.base.yaw)
+        if bad is not None:
+            msg.pose.pose.position.x = self._bad_value(bad, msg.pose.pose.position.x)
         covariance = [0.0] * 36
         covariance[0] = covariance[7] = 0.01**2
         covariance[35] = 0.01**2
@@ -239,6 +275,11 @@ class SimRobotNode:
                     pose = self._geometry_pose()
                     self._ros_io.fill_pose(pose, px, py, 0.0)
                     msg.poses.append(pose)
+        bad = self._corrupted("detections")
+        if bad is not None:  # one bad row beside the good ones (a detector glitch)
+            pose = self._geometry_pose()
+            self._ros_io.fill_pose(pose, self._bad_value(bad, 1.0), 1.0, 0.0)
+            msg.poses.append(pose)
         self._det_pub.publish(msg)
 
     @staticmethod

@@ -1,0 +1,71 @@
+"""The robot side's input checks, stall latch and drive conversion, without ROS (tests/robot_ros_cases.py has the
+ROS 2 side of each)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from sb3_irrl.robot.config import load_config
+from sb3_irrl.robot.validation import InputLimits, check_detections, check_pose, check_twist
+
+
+def test_limits_default_to_the_shuttle_points_grown_by_the_margin() -> None:
+    limits = InputLimits.from_config(load_config(None, overrides={"episode": {"shuttle_points": [[1.0, -2.0], [3.0, 4.0]]}}))
+    assert limits.arena == (-19.0, 23.0, -22.0, 24.0)
+    explicit = InputLimits.from_config(load_config(None, overrides={"safety": {"arena": [-1.0, 1.0, -5.0, 5.0]}}))
+    assert explicit.arena == (-1.0, 1.0, -5.0, 5.0)
+    assert (explicit.max_speed, explicit.max_angular, explicit.max_range) == (3.0, 6.0, 50.0)
+
+
+@pytest.mark.parametrize(
+    ("pose", "message"),
+    [
+        ((math.nan, 0.0, 0.0), "non-finite pose"),
+        ((0.0, 0.0, math.inf), "non-finite pose"),
+        ((0.0, 24.5, 0.0), "outside the arena"),
+        ((-20.5, 0.0, 0.0), "outside the arena"),
+    ],
+)
+def test_bad_poses_are_named(pose: tuple[float, float, float], message: str) -> None:
+    limits = InputLimits.from_config(load_config(None))  # shuttle (0, -4)-(0, 4), margin 20: x in [-20, 20], y in [-24, 24]
+    reason = check_pose(pose, limits)
+    assert reason is not None and message in reason
+    assert check_pose((19.9, -23.9, 3.0), limits) is None
+
+
+def test_bad_twists_are_named() -> None:
+    limits = InputLimits.from_config(load_config(None))
+    assert check_twist((2.9, 0.0, -5.9), limits) is None
+    assert "non-finite" in str(check_twist((0.0, math.nan, 0.0), limits))
+    assert "3.16 m/s" in str(check_twist((3.0, 1.0, 0.0), limits))  # hypot(3, 1) = 3.162
+    assert "yaw rate -6.50" in str(check_twist((0.0, 0.0, -6.5), limits))
+
+
+def test_one_bad_detection_row_rejects_the_frame() -> None:
+    limits = InputLimits.from_config(load_config(None))
+    good = np.array([[1.0, 2.0], [-3.0, 0.5]])
+    assert check_detections(good, limits, in_map=False) is None
+    assert check_detections(np.zeros((0, 2)), limits, in_map=False) is None
+    with_nan = np.vstack([good, [math.nan, math.nan]])
+    assert check_detections(with_nan, limits, in_map=False) == "1 of 3 detection rows non-finite"
+    assert "farther than 50.0 m" in str(check_detections(np.vstack([good, [40.0, 40.0]]), limits, in_map=False))
+    # in the map frame the arena bounds them instead: (40, 40) lies outside [-20, 20] x [-24, 24]
+    assert "outside the arena" in str(check_detections(np.array([[40.0, 0.0]]), limits, in_map=True))
+    assert check_detections(np.array([[19.0, 0.0]]), limits, in_map=True) is None
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"arena": [1.0, 0.0, -1.0, 1.0]}, "safety.arena must be"),
+        ({"arena": [0.0, 1.0, -1.0]}, "safety.arena must be"),
+        ({"max_measured_speed": 0.0}, "safety.max_measured_speed must be a positive"),
+        ({"arena_margin": math.inf}, "safety.arena_margin must be a positive"),
+    ],
+)
+def test_bad_limits_name_the_setting(overrides: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        load_config(None, overrides={"safety": overrides})
