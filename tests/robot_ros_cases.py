@@ -407,9 +407,19 @@ def test_faults_stop_the_robot_within_half_a_second(sim_robot: SimRobot, fault: 
             time.sleep(0.3)
             tail = [c for c in sim_robot.commands() if c[0] > t_fault + latency]
             assert all(c[1:] == (0.0, 0.0, 0.0) for c in tail), "a non-zero command after the stop"
-        if fault == "stalled":  # the learner wakes up: the robot drives again
+        if fault == "stalled":
+            # the learner wakes up: the robot stays stopped, the episode ends, the next reset moves it again
+            time.sleep(0.3)
+            t_cont = time.time()
             learner.process.send_signal(signal.SIGCONT)
-            wait_moving(sim_robot, timeout=15)
+            line = learner.wait_for("END aborted", 10, since=t_cont)
+            t_end = next(t for t, text in learner.lines if text == line)
+            assert json.loads(line.split(" ", 2)[2])["aborted"].startswith("stalled: "), line
+            time.sleep(0.6)
+            moving = [c for c in sim_robot.commands() if t_fault + latency < c[0] < t_end + 0.4 and any(c[1:])]
+            assert not moving, f"the robot drove on after the stall: {moving[:5]}"
+            record("stall_end_after_resume", t_end - t_cont)
+            wait_moving(sim_robot, timeout=40)
     finally:
         learner.close()
         if probe is not None:

@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from sb3_irrl.robot.config import load_config
+from sb3_irrl.robot.config import SafetyConfig, load_config
+from sb3_irrl.robot.safety import SafetyGate
 from sb3_irrl.robot.validation import InputLimits, check_detections, check_pose, check_twist
 
 
@@ -69,3 +70,44 @@ def test_one_bad_detection_row_rejects_the_frame() -> None:
 def test_bad_limits_name_the_setting(overrides: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         load_config(None, overrides={"safety": overrides})
+
+
+# ---------------------------------------------------------------------------------------------- stalls
+def _gate_with_inputs_until(t_end: float, **kwargs: float) -> SafetyGate:
+    gate = SafetyGate(SafetyConfig(max_accel=1e6, **kwargs))  # type: ignore[arg-type]
+    for k in range(int(t_end / 0.05) + 1):
+        for name in ("pose", "odom", "detections"):
+            gate.input_received(name, 0.05 * k)
+    return gate
+
+
+def test_the_watchdog_stop_latches_until_zero_is_held() -> None:
+    gate = _gate_with_inputs_until(3.0, command_timeout=0.35, rearm_hold=0.5)
+    gate.request(0.5, 0.0, 0.0, 0.0)
+    assert gate.output(0.30, True).moving
+    assert gate.output(0.40, True).reason == "watchdog: no request for 0.40 s"
+    # the learner wakes up and asks to drive on: refused, for as long as it asks
+    for k in range(10):
+        gate.request(0.5, 0.0, 0.0, 0.5 + 0.05 * k)
+        out = gate.output(0.5 + 0.05 * k, True)
+        assert (out.vx, out.moving) == (0.0, False) and out.reason.startswith("watchdog latched")
+    # a reset holds zero: re-armed after 0.5 s of zero requests, not before
+    for k in range(11):
+        t = 1.0 + 0.05 * k
+        gate.request(0.0, 0.0, 0.0, t)
+        assert gate.output(t, True).moving == (k == 10), k
+    gate.request(0.5, 0.0, 0.0, 1.55)
+    assert gate.output(1.55, True).vx == pytest.approx(0.5)
+
+
+def test_a_motion_request_restarts_the_rearm_hold() -> None:
+    gate = _gate_with_inputs_until(3.0, command_timeout=0.35, rearm_hold=0.5)
+    gate.request(0.5, 0.0, 0.0, 0.0)
+    assert not gate.output(0.40, True).moving
+    reasons = {}
+    for k in range(20):  # zero from 0.45 s, one motion request at 0.80 s, zero again from 0.85 s
+        t = round(0.45 + 0.05 * k, 2)
+        gate.request(0.3 if t == 0.80 else 0.0, 0.0, 0.0, t)
+        reasons[t] = gate.output(t, True).reason
+    assert reasons[1.30].startswith("watchdog latched")  # 0.45 s of zero since 0.85
+    assert reasons[1.35] == "ok" and all(r == "ok" for t, r in reasons.items() if t >= 1.35)

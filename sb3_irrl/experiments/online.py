@@ -106,6 +106,26 @@ class _StopAtEpisodeEnd:
         self.callback = _Callback()
 
 
+def warm_up(wrapped: Any, model: Any) -> None:
+    """A throwaway base action and prediction on a made-up observation (the goal 4 m ahead, one person), so that
+    numba compiles the base controller and torch runs its first forward now: in the first step of a run that time
+    would count against the safety gate's watchdog, which stops the robot and ends the episode.
+
+    :param wrapped: the :class:`~sb3_irrl.wrappers.ResidualActionWrapper` around the robot environment
+    :param model: the model whose ``predict`` the run calls
+    """
+    import numpy as np
+
+    space = wrapped.observation_space
+    obs = {key: np.zeros(sub.shape, dtype=sub.dtype) for key, sub in space.spaces.items()}
+    obs["robot"][:3] = (4.0, 0.0, 0.0)
+    if len(obs["mask"]):
+        obs["mask"][0] = 1.0
+        obs["humans"][0, :2] = (2.0, 0.5)
+    wrapped.base_policy({key: value for key, value in obs.items() if key != "base_action"})
+    model.predict(obs, deterministic=True)
+
+
 def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     """Run (or resume) the workflow; returns ``{"table": str, "metrics": {...}, "rows": [...]}``.
 
@@ -218,6 +238,7 @@ def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], 
                     log(f"[{phase} {index}] {row['outcome']}: repeated")
                     attempt += 1
 
+        warm_up(wrapped, pretrained)
         evaluate("before", pretrained, s.eval_episodes, 0)
         if learner is pretrained:  # learning starts from a copy: "before" keeps using the pre-trained weights
             learner = load_learner(s.model)

@@ -21,6 +21,7 @@ safety:
   max_angular: 1.0
   max_angular_accel: 4.0
   command_timeout: 0.35
+  rearm_hold: 0.5
   input_timeouts: {pose: 0.3, odom: 0.3, detections: 0.4}
   required_inputs: [pose, odom, detections]
   require_subscriber: true

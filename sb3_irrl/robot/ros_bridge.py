@@ -62,6 +62,10 @@ class RosBridge:
         self.limits = InputLimits.from_config(config)
         self.closed = False
         self.callback_errors = 0
+        self.last_request_time = -math.inf
+        #: the longest gap between two requests beyond ``safety.command_timeout`` since :meth:`clear_stall`, s
+        #: (the gate's watchdog stopped the robot then; every request is zero until the stall is cleared)
+        self.stall: float | None = None
         self.safety_process: subprocess.Popen[bytes] | None = None
         self._safety_node: Any = None
         self._rclpy = rclpy
@@ -208,9 +212,16 @@ class RosBridge:
 
     # ------------------------------------------------------------------ commands
     def send(self, vx: float, vy: float, wz: float = 0.0) -> None:
-        """A velocity request to the gate (body frame)."""
+        """A velocity request to the gate (body frame); zero after a stall, until :meth:`clear_stall`."""
         if self.closed:
             return
+        now = time.monotonic()
+        gap = now - self.last_request_time
+        if math.isfinite(gap) and gap > self.config.safety.command_timeout:
+            self.stall = max(gap, self.stall or 0.0)
+        self.last_request_time = now
+        if self.stall is not None and all(math.isfinite(v) for v in (vx, vy, wz)):
+            vx = vy = wz = 0.0  # the watchdog stopped the robot: it stays stopped until the next reset
         if self._safety_node is not None:
             self._safety_node.request(vx, vy, wz)
             return
@@ -237,6 +248,12 @@ class RosBridge:
                 "track_velocities": velocities.copy(),
                 "rejected": dict(inp.rejected),
             }
+
+    def clear_stall(self) -> None:
+        """Allow motion again after a stall (a reset: the episode it interrupted is over); the gap before the next
+        request does not count."""
+        self.stall = None
+        self.last_request_time = -math.inf
 
     def reset_tracks(self) -> None:
         """Forget every tracked person (a new episode starts with no history)."""

@@ -17,7 +17,8 @@ term holding the heading set at reset; the virtual pedestrians choose their velo
 start of the step (the simulator's order) and move for one period; the step returns at the next tick of a fixed
 grid (``time_step`` after the previous one; a late call starts a new grid and is counted in ``info["late"]``),
 with the observation of that moment. Between calls the gate holds the last request for ``safety.command_timeout``
-at most, then stops the robot (a stalled learner).
+at most, then stops the robot (a stalled learner) and stays stopped: the step after a stall ends the episode
+(``outcome = "aborted"``, ``info["aborted"]`` says how long the stall was) and only the next reset moves the robot.
 
 **Reset**: stop; wait until every required input is fresh and the gate reports it would move; with
 ``goal_source = "shuttle"`` the start is the shuttle point nearest the robot and the goal the other one (the
@@ -96,6 +97,7 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.crowd = VirtualCrowd(
             cfg.hybrid.n_virtual, cfg.hybrid.human_policy, cfg.hybrid.cooperative, cfg.hybrid.randomize_attributes, self.task
         )
+        self._warm_up()
         h = cfg.hybrid
         self.tracker = DetectionTracker(h.track_gate, h.track_timeout, h.velocity_smoothing)
         self._closed = False
@@ -128,9 +130,20 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._prev_rel: dict[Any, np.ndarray] = {}
         self.episode_count = 0
         self.invalid_actions = 0
+        self.stalls = 0
         self.late_steps = 0
         self.latencies: list[float] = []
         self.tick_errors: list[float] = []
+
+    def _warm_up(self) -> None:
+        """One throwaway step of the virtual crowd: the pedestrian models compile (numba) now, not in the first
+        step, where the time would count against the watchdog."""
+        if self.crowd.n_humans == 0:
+            return
+        start, goal = self.config.episode.shuttle_points
+        self.crowd.reset(ShuttleFrame((start[0], start[1]), (goal[0], goal[1])), seed=0)
+        self.crowd.choose_velocities(np.asarray(start, dtype=np.float64), np.zeros(2))
+        self.crowd.clear()
 
     # ------------------------------------------------------------------ the ROS side
     @property
@@ -240,6 +253,7 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         if unknown:
             raise ValueError(f"unknown reset options {sorted(unknown)}; known: case, goal")
         ep = self.config.episode
+        self.bridge.clear_stall()
         self.stop()
         self.crowd.clear()  # the last episode's virtual pedestrians leave the scene
         self.bridge.reset_tracks()  # and the tracked people's history (a NaN velocity must never outlive it)
@@ -292,6 +306,7 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         obs, info = self._observation(snap)
         self._remember_relative(snap)
         self._publish_markers(snap)
+        self.stop()  # a fresh request: the learner's own time until the first step is all the watchdog counts
         self._tick = self._obs_time = now
         self.episode_count += 1
         info.update({"start": start.tolist(), "goal": goal.tolist(), "episode": self.episode_count})
@@ -369,7 +384,14 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         terminated, truncated, self.outcome = judgement.terminated, judgement.truncated, judgement.outcome
         reward = judgement.reward
         aborted = None
-        if stale and self.config.episode.abort_on_stale and self.outcome is None:
+        if self.bridge.stall is not None and self.outcome is None:
+            # the learner stalled (between steps or within this one): the gate stopped the robot, which must not
+            # drive on mid-episode; the episode ends here and the next reset starts afresh
+            self.stalls += 1
+            timeout = self.config.safety.command_timeout
+            truncated, self.outcome = True, "aborted"
+            aborted = f"stalled: {self.bridge.stall:.2f} s without a request (watchdog {timeout} s)"
+        elif stale and self.config.episode.abort_on_stale and self.outcome is None:
             truncated, self.outcome, aborted = True, "aborted", "stale inputs: " + ", ".join(stale)
         if self.outcome is not None:
             self.stop()

@@ -5,8 +5,11 @@ frame) and the gate decides, at a fixed rate and on every request, what reaches 
 
 * zero velocity while any required input (``/mcl_pose``, ``/odom``, ``/dr_spaam_detections``) is stale, judged by
   *receipt* time in the gate's own clock (emcl2 stamps its transforms in the future; header stamps are not
-  trusted), or was never received;
-* zero velocity when no request arrived for ``command_timeout`` (the watchdog: a stalled or killed learner);
+  trusted), or was never received; an implausible message (NaN/inf, a pose outside the arena:
+  :mod:`sb3_irrl.robot.validation`) is rejected, counted in the status, and does not count as received;
+* zero velocity when no request arrived for ``command_timeout`` (the watchdog: a stalled or killed learner),
+  latched: requests that resume afterwards are refused until zero has been requested for ``rearm_hold`` (the
+  environment's reset does that; a learner waking up mid-episode never drives on);
 * zero velocity for a NaN/inf request;
 * zero velocity until ``/cmd_vel`` has a subscriber;
 * zero velocity while a detected person is within ``proximity_stop`` (optional);
@@ -78,6 +81,9 @@ class SafetyGate:
         self._last_out_time: float | None = None
         self._stopped_reason: str | None = None
         self.invalid_requests = 0
+        #: the watchdog fired: zero until the learner has requested zero for ``rearm_hold`` (a fresh reset)
+        self._watchdog_latched = False
+        self._zero_since: float | None = None
 
     # ------------------------------------------------------------------ inputs
     def input_received(self, name: str, now: float) -> None:
@@ -97,7 +103,13 @@ class SafetyGate:
             if all(math.isfinite(v) for v in (vx, vy, wz)):
                 self._request = (float(vx), float(vy), float(wz))
                 self._request_invalid = False
+                if vx == 0.0 and vy == 0.0 and wz == 0.0:
+                    if self._zero_since is None:
+                        self._zero_since = now
+                else:
+                    self._zero_since = None
             else:
+                self._zero_since = None
                 self._request = (0.0, 0.0, 0.0)
                 self._request_invalid = True
                 self.invalid_requests += 1
@@ -145,7 +157,13 @@ class SafetyGate:
         if self._request_time is None:
             return "no request yet"
         if now - self._request_time > cfg.command_timeout:
+            self._watchdog_latched = True
             return f"watchdog: no request for {now - self._request_time:.2f} s"
+        if self._watchdog_latched:
+            # a learner waking up mid-episode must not drive on: only a reset (zero held) re-arms the gate
+            if self._zero_since is None or now - self._zero_since < cfg.rearm_hold:
+                return f"watchdog latched: request zero for {cfg.rearm_hold} s to re-arm"
+            self._watchdog_latched = False
         if self._request_invalid:
             return "invalid (NaN/inf) request"
         if cfg.proximity_stop > 0 and self._nearest_person < cfg.proximity_stop:

@@ -99,6 +99,8 @@ class SafetyConfig:
     :param max_angular: limit of ``|angular.z|``, rad/s
     :param max_angular_accel: limit of the angular acceleration, rad/s^2
     :param command_timeout: watchdog: zero velocity when no request arrived for this long, s
+    :param rearm_hold: after the watchdog fired, the gate stays at zero until zero has been requested for this
+        long (the next reset), s
     :param input_timeouts: per input (``pose``, ``odom``, ``detections``), zero velocity when its last message
         was *received* longer ago than this, s
     :param required_inputs: inputs that must be fresh for any motion
@@ -121,6 +123,7 @@ class SafetyConfig:
     max_angular: float = 1.0
     max_angular_accel: float = 4.0
     command_timeout: float = 0.35
+    rearm_hold: float = 0.5
     input_timeouts: dict[str, float] = field(default_factory=lambda: {"pose": 0.3, "odom": 0.3, "detections": 0.4})
     required_inputs: list[str] = field(default_factory=lambda: ["pose", "odom", "detections"])
     require_subscriber: bool = True
@@ -280,7 +283,8 @@ class RobotConfig:
         if self.topics.cmd_vel.type not in ("Twist", "TwistStamped"):
             raise ValueError(f"topics.cmd_vel.type must be 'Twist' or 'TwistStamped', got {self.topics.cmd_vel.type!r}")
         s = self.safety
-        for key in ("rate_hz", "max_speed", "max_accel", "max_angular", "max_angular_accel", "command_timeout"):
+        keys = ("rate_hz", "max_speed", "max_accel", "max_angular", "max_angular_accel", "command_timeout", "rearm_hold")
+        for key in keys:
             value = getattr(s, key)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"safety.{key} must be a positive finite number, got {value!r}")
