@@ -506,6 +506,41 @@ def test_in_process_gate_and_twist_stamped(tmp_path) -> None:
     assert max(math.hypot(c[1], c[2]) for c in commands) == pytest.approx(1.0, abs=1e-6)  # v_pref reached, not exceeded
 
 
+def test_differential_drive_turns_the_holonomic_command_into_v_and_omega(tmp_path) -> None:
+    """A differential base and ``drive.mode = differential``: the request (0.3, 0.2) reaches the base as
+    v = 0.3 m/s, omega = 0.2 / 0.4 = 0.5 rad/s (look-ahead 0.4 m), never sideways; the robot turns at that rate."""
+    from sb3_irrl.robot.ros_env import RosCrowdNavEnv
+
+    cfg = base_config(drive={"kinematics": "differential", "mode": "differential", "lookahead": 0.4})
+    robot = SimRobot(cfg, str(tmp_path / "commands.log"))
+    env = RosCrowdNavEnv(cfg)
+    try:
+        env.reset(seed=0)
+        yaw_start = env._robot_yaw
+        t_start = time.time()
+        for _ in range(8):  # 2 s
+            _, _, terminated, truncated, info = env.step(np.array([0.3, 0.2]))
+            assert not (terminated or truncated), info
+        np.testing.assert_allclose(info["executed_action"], [0.3, 0.2], atol=1e-6)
+        turned = wrap(env._robot_yaw - yaw_start)
+    finally:
+        env.close()
+        time.sleep(0.3)
+        commands = robot.commands()
+        robot.close()
+    during = [c for c in commands if t_start + 0.5 < c[0] < t_start + 1.9]
+    assert len(during) > 10
+    assert all(c[2] == 0.0 for c in commands), "a sideways command reached the differential base"
+    np.testing.assert_allclose([c[1] for c in during], 0.3, atol=1e-6)
+    np.testing.assert_allclose([c[3] for c in during], 0.5, atol=1e-6)
+    # 2 s at 0.5 rad/s, less the ramp-up (4 rad/s^2: 0.03 rad) and the last observation's age
+    assert 0.8 < turned < 1.05, turned
+
+
+def wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
 def test_online_workflow_resumes_after_a_kill(sim_robot: SimRobot, tmp_path) -> None:
     """Pre-trained model -> evaluate -> IRRL learns -> evaluate -> Table II; killed mid-learning, resumed, no state lost."""
     import torch

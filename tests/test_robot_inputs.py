@@ -9,7 +9,10 @@ import numpy as np
 import pytest
 
 from sb3_irrl.robot.config import SafetyConfig, load_config
+from sb3_irrl.robot.drive import base_command
+from sb3_irrl.robot.geometry import rotation
 from sb3_irrl.robot.safety import SafetyGate
+from sb3_irrl.robot.sim_robot import DifferentialBase
 from sb3_irrl.robot.validation import InputLimits, check_detections, check_pose, check_twist
 
 
@@ -111,3 +114,44 @@ def test_a_motion_request_restarts_the_rearm_hold() -> None:
         reasons[t] = gate.output(t, True).reason
     assert reasons[1.30].startswith("watchdog latched")  # 0.45 s of zero since 0.85
     assert reasons[1.35] == "ok" and all(r == "ok" for t, r in reasons.items() if t >= 1.35)
+
+
+# ---------------------------------------------------------------------------------------------- differential drive
+def test_the_look_ahead_point_conversion_by_hand() -> None:
+    # v = vx, omega = vy / b: b = 0.2 m, (0.5, 0.1) -> v = 0.5 m/s, omega = 0.1 / 0.2 = 0.5 rad/s
+    assert base_command(0.5, 0.1, 0.0, "differential", 0.2, 1.0) == pytest.approx((0.5, 0.0, 0.5))
+    # omega = 0.4 / 0.2 = 2.0 > 1.0: v and omega halved together (the point keeps its direction)
+    assert base_command(0.4, 0.4, 0.0, "differential", 0.2, 1.0) == pytest.approx((0.2, 0.0, 1.0))
+    # backwards and to the right: v = -0.3, omega = -0.15 / 0.3 = -0.5
+    assert base_command(-0.3, -0.15, 0.0, "differential", 0.3, 1.0) == pytest.approx((-0.3, 0.0, -0.5))
+    # a turn in place (the reset's) passes through; the holonomic mode changes nothing
+    assert base_command(0.0, 0.0, 0.7, "differential", 0.3, 1.0) == pytest.approx((0.0, 0.0, 0.7))
+    assert base_command(0.5, 0.1, 0.2, "holonomic", 0.3, 1.0) == (0.5, 0.1, 0.2)
+    assert all(math.isnan(v) for v in base_command(math.nan, 0.0, 0.0, "differential", 0.3, 1.0))
+    with pytest.raises(ValueError, match="lookahead must be > 0"):
+        base_command(0.5, 0.1, 0.0, "differential", 0.0, 1.0)
+
+
+def test_the_look_ahead_point_moves_as_asked_on_a_unicycle() -> None:
+    """On a differential base the point b ahead of the axle follows the requested holonomic velocity."""
+    b, dt = 0.3, 0.001
+    base = DifferentialBase(0.0, 0.0, 0.0, max_accel=1e9, max_angular_accel=1e9)
+    request = (0.4, 0.2)  # body frame, constant: the point moves on a circle, at 0.447 m/s
+    points = []
+    for _ in range(1000):
+        heading = rotation(base.yaw)
+        target = heading @ np.array(request)  # the request in the map frame now
+        points.append(np.array([base.x, base.y]) + heading @ np.array([b, 0.0]))
+        base.step(base_command(*request, 0.0, "differential", b, 10.0), dt)
+        velocity = (np.array([base.x, base.y]) + rotation(base.yaw) @ np.array([b, 0.0]) - points[-1]) / dt
+        np.testing.assert_allclose(velocity, target, atol=2e-3)
+    assert base.vy == 0.0 and base.wz == pytest.approx(0.2 / 0.3)
+
+
+@pytest.mark.parametrize(("kinematics", "mode"), [("differential", "holonomic"), ("omnidirectional", "differential")])
+def test_drive_mode_must_suit_the_declared_kinematics(kinematics: str, mode: str) -> None:
+    with pytest.raises(ValueError, match=f"drive.mode '{mode}' does not suit the robot's declared drive.kinematics"):
+        load_config(None, overrides={"drive": {"kinematics": kinematics, "mode": mode}})
+    assert (
+        load_config(None, overrides={"drive": {"kinematics": "differential", "mode": "differential"}}).drive.lookahead == 0.3
+    )

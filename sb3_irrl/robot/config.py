@@ -28,6 +28,7 @@ from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from sb3_irrl.envs.task import refuse_old_names
 from sb3_irrl.robot.settings import (
+    DriveConfig,
     EpisodeConfig,
     FramesConfig,
     HybridConfig,
@@ -39,6 +40,7 @@ from sb3_irrl.robot.settings import (
 )
 
 __all__ = [
+    "DriveConfig",
     "EpisodeConfig",
     "FramesConfig",
     "HybridConfig",

@@ -50,6 +50,7 @@ episode:
   abort_on_stale: true
 hybrid: {n_virtual: 2, human_policy: sfm, cooperative: false, randomize_attributes: false, use_detections: true, detection_radius: 0.3,
   track_gate: 1.0, track_timeout: 0.5, velocity_smoothing: 0.5, roi: null, marker_lifetime: 0.5}
+drive: {kinematics: omnidirectional, mode: holonomic, lookahead: 0.3}
 sim_robot:
   physics_hz: 50.0
   odom_hz: 50.0

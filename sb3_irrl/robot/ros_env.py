@@ -53,6 +53,7 @@ import numpy as np
 
 from sb3_irrl.envs.task import CrowdNavTask
 from sb3_irrl.robot.config import RobotConfig, load_config
+from sb3_irrl.robot.drive import base_command
 from sb3_irrl.robot.episode import judge_step
 from sb3_irrl.robot.hybrid import (
     DetectionTracker,
@@ -161,9 +162,10 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         return self.bridge.callback_errors
 
     def _send(self, vx: float, vy: float, wz: float = 0.0) -> None:
-        """A velocity request to the gate (body frame)."""
+        """A velocity request to the gate (body frame), converted for the base (``drive.mode``)."""
         if not self._closed:
-            self.bridge.send(vx, vy, wz)
+            d = self.config.drive
+            self.bridge.send(*base_command(vx, vy, wz, d.mode, d.lookahead, self.config.safety.max_angular))
 
     def stop(self) -> None:
         """Request zero velocity now."""
@@ -342,7 +344,7 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
             vx, vy = vx * self.v_pref / speed, vy * self.v_pref / speed
         wz = 0.0
         gain = self.config.episode.heading_hold_gain
-        if gain > 0:
+        if gain > 0 and self.config.drive.mode == "holonomic":  # a differential base turns to steer instead
             max_w = self.config.safety.max_angular
             wz = float(np.clip(gain * wrap_angle(self._yaw_ref - self._robot_yaw), -max_w, max_w))
         # the virtual pedestrians choose from the state at the start of the step, as in the simulator
@@ -351,7 +353,12 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._send(vx, vy, wz)
         latency = called - self._obs_time
         self.latencies.append(latency)
-        self._executed = np.array([vx, vy])
+        d = self.config.drive
+        if d.mode == "differential":  # what the base executes: the look-ahead point's velocity, (v, b * omega)
+            v, _, omega = base_command(vx, vy, 0.0, d.mode, d.lookahead, self.config.safety.max_angular)
+            self._executed = np.array([v, d.lookahead * omega])
+        else:
+            self._executed = np.array([vx, vy])
 
         deadline = self._tick + self.time_step
         late = called >= deadline

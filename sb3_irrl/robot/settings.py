@@ -11,8 +11,10 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from sb3_irrl.envs.task import DEFAULT_HUMAN_POLICY, HumanPolicy
+from sb3_irrl.robot.drive import MODE_FOR_KINEMATICS, DriveMode, Kinematics
 
 __all__ = [
+    "DriveConfig",
     "EpisodeConfig",
     "FramesConfig",
     "HybridConfig",
@@ -208,6 +210,22 @@ class HybridConfig:
 
 
 @dataclass
+class DriveConfig:
+    """How the policy's holonomic command reaches the base (:mod:`sb3_irrl.robot.drive`).
+
+    :param kinematics: what the robot's base is: ``"omnidirectional"`` (Mecanum, omni wheels: the paper's
+        robot) or ``"differential"`` (a unicycle: it cannot move sideways). The simulated robot is built so.
+    :param mode: ``"holonomic"`` (``vx, vy`` sent as they are) or ``"differential"`` (``(v, omega)`` of a point
+        ``lookahead`` ahead of the wheel axle); must suit ``kinematics``: a differential base would drop ``vy``
+    :param lookahead: ``b`` of the differential mode, m
+    """
+
+    kinematics: Kinematics = "omnidirectional"
+    mode: DriveMode = "holonomic"
+    lookahead: float = 0.3
+
+
+@dataclass
 class SimRobotConfig:
     """The simulated robot (:mod:`sb3_irrl.robot.sim_robot`).
 
@@ -257,6 +275,7 @@ class RobotConfig:
     :param safety: the safety gate
     :param episode: episodes in physical space
     :param hybrid: virtual pedestrians and detections
+    :param drive: the base's kinematics and how commands are converted for it
     :param sim_robot: the simulated robot
     :param sim_env: :class:`~sb3_irrl.envs.CrowdNavEnv` keyword arguments fixing the spaces, the time step and
         limit, radii, ``v_pref`` and the reward (those of the model's training environment)
@@ -268,6 +287,7 @@ class RobotConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     hybrid: HybridConfig = field(default_factory=HybridConfig)
+    drive: DriveConfig = field(default_factory=DriveConfig)
     sim_robot: SimRobotConfig = field(default_factory=SimRobotConfig)
     sim_env: dict[str, Any] = field(default_factory=dict)
     node_name: str = "irrl"
@@ -330,6 +350,15 @@ class RobotConfig:
             raise ValueError(f"hybrid.roi must be [xmin, xmax, ymin, ymax] with min < max, got {h.roi!r}")
         if len(self.frames.laser_offset) != 3:
             raise ValueError(f"frames.laser_offset must be [x, y, yaw], got {self.frames.laser_offset!r}")
+        d = self.drive
+        if MODE_FOR_KINEMATICS[d.kinematics] != d.mode:
+            raise ValueError(
+                f"drive.mode {d.mode!r} does not suit the robot's declared drive.kinematics {d.kinematics!r}: "
+                f"set drive.mode to {MODE_FOR_KINEMATICS[d.kinematics]!r}"
+                + (" (a differential base cannot execute the sideways velocity vy)" if d.kinematics == "differential" else "")
+            )
+        if not (math.isfinite(d.lookahead) and d.lookahead > 0):
+            raise ValueError(f"drive.lookahead must be a positive finite distance in m, got {d.lookahead!r}")
         r = self.sim_robot
         for key in ("physics_hz", "odom_hz", "pose_hz", "detections_hz", "max_accel", "max_angular_accel"):
             if not getattr(r, key) > 0:

@@ -1,6 +1,7 @@
 """A simulated robot: a ROS 2 node that plays the robot side over the same topics as the real stack.
 
-* subscribes ``/cmd_vel`` (Twist or TwistStamped, as configured) and integrates a holonomic (Mecanum) base:
+* subscribes ``/cmd_vel`` (Twist or TwistStamped, as configured) and integrates a holonomic (Mecanum) base, or a
+  differential one (``drive.kinematics``: the sideways command is dropped):
   body-frame ``vx, vy, wz`` approach the command under the base's acceleration limits at ``physics_hz``;
   an optional own command timeout (``sim_robot.cmd_timeout``, off by default so tests see what the gate does);
 * publishes ``/odom`` (nav_msgs/Odometry, odom frame = map frame at start, twist in the body frame),
@@ -31,7 +32,7 @@ from sb3_irrl.envs.task import CrowdNavTask
 from sb3_irrl.robot.config import RobotConfig
 from sb3_irrl.robot.hybrid import ShuttleFrame, VirtualCrowd, rotation
 
-__all__ = ["MecanumBase", "SimRobotNode", "main"]
+__all__ = ["DifferentialBase", "MecanumBase", "SimRobotNode", "main"]
 
 
 class MecanumBase:
@@ -75,6 +76,15 @@ class MecanumBase:
         return rotation(self.yaw) @ np.array([self.vx, self.vy])
 
 
+class DifferentialBase(MecanumBase):
+    """A differential-drive (unicycle) base: as :class:`MecanumBase`, but the sideways command is dropped, as the
+    wheels cannot execute it."""
+
+    def step(self, command: tuple[float, float, float], dt: float) -> None:
+        """Advance ``dt`` seconds toward ``command`` = body ``(vx, ignored vy, wz)``."""
+        super().step((command[0], 0.0, command[2]), dt)
+
+
 class SimRobotNode:
     """The robot side as an rclpy node (see the module docstring).
 
@@ -92,7 +102,8 @@ class SimRobotNode:
         self.config = config
         sim = config.sim_robot
         self.node = rclpy.create_node(f"{config.node_name}_sim_robot")
-        self.base = MecanumBase(sim.start[0], sim.start[1], sim.start[2], sim.max_accel, sim.max_angular_accel)
+        base_type = MecanumBase if config.drive.kinematics == "omnidirectional" else DifferentialBase
+        self.base = base_type(sim.start[0], sim.start[1], sim.start[2], sim.max_accel, sim.max_angular_accel)
         self._lock = threading.Lock()
         self.command = (0.0, 0.0, 0.0)
         self.command_time = -math.inf
