@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-__all__ = ["DriveMode", "Kinematics", "MODE_FOR_KINEMATICS", "base_command"]
+__all__ = ["MODE_FOR_KINEMATICS", "DriveMode", "Kinematics", "base_command"]
 
 DriveMode = Literal["holonomic", "differential"]
 Kinematics = Literal["omnidirectional", "differential"]
