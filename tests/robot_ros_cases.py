@@ -537,6 +537,41 @@ def test_differential_drive_turns_the_holonomic_command_into_v_and_omega(tmp_pat
     assert 0.8 < turned < 1.05, turned
 
 
+def test_wrong_frames_and_old_stamps_keep_the_robot_still(sim_robot: SimRobot) -> None:
+    """Detections in a frame other than the configured laser frame are refused, and reset says why; poses whose
+    header stamp is 1 s old are stale on arrival; with both right, the robot is ready."""
+    from sb3_irrl.robot.ros_env import RosCrowdNavEnv
+
+    probe = Probe(base_config())
+    try:
+        env = RosCrowdNavEnv(base_config(frames={"laser": "base_scan"}, episode={"reset_timeout": 3.0}))
+        try:
+            with pytest.raises(RuntimeError) as error:
+                env.reset(seed=0)
+            message = str(error.value)
+            assert "stale inputs ['detections']" in message, message
+            assert "detections message in frame 'laser', expected 'base_scan' (frames.laser) or 'map' (frames.map)" in message
+            assert env._snapshot(time.monotonic())["rejected"]["detections"] >= 10
+        finally:
+            env.close()
+        probe.send_control({"stamp_offset": {"pose": -1.0}})
+        env = RosCrowdNavEnv(base_config(episode={"reset_timeout": 3.0}))
+        try:
+            with pytest.raises(RuntimeError, match=r"stale inputs \['pose'\]"):
+                env.reset(seed=0)
+            assert env._snapshot(time.monotonic())["stamp_age"]["pose"] == pytest.approx(1.0, abs=0.1)
+            probe.send_control({"stamp_offset": {"pose": 0.0}})
+            _, info = env.reset(seed=0)
+            assert info["start"] == [0.0, -2.0]
+        finally:
+            env.close()
+    finally:
+        probe.close()
+    moving = [c for c in sim_robot.commands() if any(c[1:])]
+    # only the reset's turn to face the goal may move the robot, never while an input was refused
+    assert all(c[1] == 0.0 and c[2] == 0.0 for c in moving), moving[:5]
+
+
 def wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 

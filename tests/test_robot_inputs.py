@@ -4,6 +4,7 @@ ROS 2 side of each)."""
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ import pytest
 from sb3_irrl.robot.config import SafetyConfig, load_config
 from sb3_irrl.robot.drive import base_command
 from sb3_irrl.robot.geometry import rotation
+from sb3_irrl.robot.inputs import LaserToMap, read_input, received_at
 from sb3_irrl.robot.safety import SafetyGate
 from sb3_irrl.robot.sim_robot import DifferentialBase
 from sb3_irrl.robot.validation import InputLimits, check_detections, check_pose, check_twist
@@ -155,3 +157,60 @@ def test_drive_mode_must_suit_the_declared_kinematics(kinematics: str, mode: str
     assert (
         load_config(None, overrides={"drive": {"kinematics": "differential", "mode": "differential"}}).drive.lookahead == 0.3
     )
+
+
+# ---------------------------------------------------------------------------------------------- frames and stamps
+def _header(frame_id: str, sec: int = 0, nanosec: int = 0) -> SimpleNamespace:
+    return SimpleNamespace(frame_id=frame_id, stamp=SimpleNamespace(sec=sec, nanosec=nanosec))
+
+
+def _point(x: float, y: float) -> SimpleNamespace:
+    return SimpleNamespace(position=SimpleNamespace(x=x, y=y, z=0.0), orientation=SimpleNamespace(x=0.0, y=0.0, z=0.0, w=1.0))
+
+
+def test_frames_are_checked_against_the_settings() -> None:
+    cfg = load_config(None)
+    limits = InputLimits.from_config(cfg)
+    pose = SimpleNamespace(header=_header("odom"), pose=SimpleNamespace(pose=_point(1.0, 2.0)))
+    assert read_input("pose", pose, cfg, limits) == (None, "pose message in frame 'odom', expected 'map' (frames.map): "
+                                                     "fix the publisher or the frames settings")  # fmt: skip
+    pose.header.frame_id = "map"
+    assert read_input("pose", pose, cfg, limits) == ((1.0, 2.0, 0.0), None)
+    twist = SimpleNamespace(linear=SimpleNamespace(x=0.2, y=0.0), angular=SimpleNamespace(z=0.1))
+    odom = SimpleNamespace(header=_header("odom"), child_frame_id="base_footprint", twist=SimpleNamespace(twist=twist))
+    assert read_input("odom", odom, cfg, limits)[1] == (
+        "odom message with child_frame_id 'base_footprint', expected 'base_link' (frames.base)"
+    )
+    odom.child_frame_id = "base_link"
+    assert read_input("odom", odom, cfg, limits) == ((0.2, 0.0, 0.1), None)
+    people = SimpleNamespace(header=_header("base_scan"), poses=[_point(1.0, 0.5)])
+    assert "expected 'laser' (frames.laser) or 'map' (frames.map)" in str(read_input("detections", people, cfg, limits)[1])
+    people.header.frame_id = "laser"
+    value, reason = read_input("detections", people, cfg, limits)
+    assert reason is None and value.tolist() == [[1.0, 0.5]]
+    with pytest.raises(ValueError, match="unknown input 'scan'"):
+        read_input("scan", people, cfg, limits)
+
+
+def test_a_message_counts_from_its_stamp_when_that_is_older() -> None:
+    clock_ns = 100 * 1_000_000_000
+    node = SimpleNamespace(get_clock=lambda: SimpleNamespace(now=lambda: SimpleNamespace(nanoseconds=clock_ns)))
+    old = SimpleNamespace(header=_header("map", 99, 250_000_000))  # 0.75 s old
+    future = SimpleNamespace(header=_header("map", 100, 200_000_000))  # 0.2 s ahead (a fast clock)
+    unset = SimpleNamespace(header=_header("map"))
+    assert received_at(node, old, 50.0, True) == pytest.approx((49.25, 0.75))
+    assert received_at(node, old, 50.0, False) == pytest.approx((50.0, 0.75))
+    assert received_at(node, future, 50.0, True) == pytest.approx((50.0, -0.2))
+    assert received_at(node, unset, 50.0, True) == (50.0, None)
+
+
+def test_laser_to_map_without_tf_uses_the_offset() -> None:
+    cfg = load_config(None, overrides={"frames": {"laser_offset": [0.5, 0.0, math.pi / 2]}})
+    to_map = LaserToMap(cfg)
+    assert not to_map.uses_tf
+    msg = SimpleNamespace(header=_header("laser"))
+    # laser (1, 0) -> base (0.5, 1) (laser turned 90 degrees, 0.5 m ahead) -> map: robot at (2, 3) facing +y
+    np.testing.assert_allclose(to_map(np.array([[1.0, 0.0]]), msg, (2.0, 3.0, math.pi / 2)), [[1.0, 3.5]], atol=1e-12)
+    assert to_map(np.array([[1.0, 0.0]]), msg, None) is None
+    msg.header.frame_id = "map"
+    np.testing.assert_allclose(to_map(np.array([[1.0, 0.0]]), msg, None), [[1.0, 0.0]])

@@ -69,6 +69,9 @@ class ResetMotions:
                 return snap
             if now > deadline:
                 missing = [f"stale inputs {stale}" if stale else "", "" if snap["pose"] is not None else "no pose yet"]
+                missing += [
+                    f"{name} refused: {snap['last_rejection'][name]}" for name in stale if name in snap["last_rejection"]
+                ]
                 missing.append("" if gate_ok else f"safety gate: {snap['safety'].get('reason', 'no status')}")
                 reasons = "; ".join(m for m in missing if m)
                 raise RuntimeError(f"robot not ready after {timeout:.1f} s: {reasons}")

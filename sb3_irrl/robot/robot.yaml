@@ -14,6 +14,7 @@ frames:
   base: base_link
   laser: laser
   laser_offset: [0.0, 0.0, 0.0]
+  use_tf: true
 safety:
   rate_hz: 20.0
   max_speed: 1.0
@@ -24,6 +25,7 @@ safety:
   rearm_hold: 0.5
   input_timeouts: {pose: 0.3, odom: 0.3, detections: 0.4}
   required_inputs: [pose, odom, detections]
+  use_header_stamps: true
   require_subscriber: true
   proximity_stop: 0.0
   spawn_process: true

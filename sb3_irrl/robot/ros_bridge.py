@@ -21,8 +21,9 @@ from typing import Any
 import numpy as np
 
 from sb3_irrl.robot.config import RobotConfig
-from sb3_irrl.robot.hybrid import DetectionTracker, laser_to_map
-from sb3_irrl.robot.validation import InputLimits, check_detections, check_pose, check_twist
+from sb3_irrl.robot.hybrid import DetectionTracker
+from sb3_irrl.robot.inputs import LaserToMap, read_input, received_at
+from sb3_irrl.robot.validation import InputLimits
 
 __all__ = ["Inputs", "RosBridge"]
 
@@ -41,8 +42,12 @@ class Inputs:
         self.goal_time = -math.inf
         self.safety: dict[str, Any] = {}
         self.safety_time = -math.inf
-        #: messages rejected by the plausibility checks, per input (:mod:`sb3_irrl.robot.validation`)
+        #: messages refused (a wrong frame, implausible values: :mod:`sb3_irrl.robot.inputs`), per input
         self.rejected: dict[str, int] = {"pose": 0, "odom": 0, "detections": 0}
+        #: why the latest one of each input was refused
+        self.last_rejection: dict[str, str] = {}
+        #: age of the latest accepted message of each input at receipt, by its header stamp, s
+        self.stamp_age: dict[str, float] = {}
 
 
 class RosBridge:
@@ -91,6 +96,7 @@ class RosBridge:
         self._ros_io = ros_io
         self.node = self._rclpy.create_node(f"{cfg.node_name}_env", context=self.context, start_parameter_services=False)
         node = self.node
+        self.laser_to_map = LaserToMap(cfg, node)
         node.create_subscription(PoseWithCovarianceStamped, t.pose.name, self._on_pose, ros_io.qos(t.pose))
         node.create_subscription(Odometry, t.odom.name, self._on_odom, ros_io.qos(t.odom))
         node.create_subscription(PoseArray, t.detections.name, self._on_detections, ros_io.qos(t.detections))
@@ -146,60 +152,62 @@ class RosBridge:
 
     # ------------------------------------------------------------------ callbacks (executor thread)
     def _reject(self, name: str, reason: str) -> None:
-        """Count and log an implausible message; its input keeps its last good value and time (so goes stale)."""
+        """Count and log a refused message; its input keeps its last good value and time (so goes stale)."""
         with self.inputs.lock:
-            self.inputs.rejected[name] += 1
+            self.inputs.rejected[name] = self.inputs.rejected.get(name, 0) + 1
+            self.inputs.last_rejection[name] = reason
             count = self.inputs.rejected[name]
         self.node.get_logger().warning(f"rejected {name} message #{count}: {reason}", throttle_duration_sec=1.0)
 
-    def _on_pose(self, msg: Any) -> None:
-        pose = self._ros_io.pose2d_from_msg(msg.pose.pose)
-        reason = check_pose(pose, self.limits)
+    def _accept(self, name: str, msg: Any) -> tuple[Any, float] | None:
+        """The value of an acceptable message and when it counts as received; None (counted, logged) otherwise."""
+        now = time.monotonic()
+        value, reason = read_input(name, msg, self.config, self.limits)
         if reason is not None:
-            self._reject("pose", reason)
-            return
-        with self.inputs.lock:
-            self.inputs.pose = pose
-            self.inputs.pose_time = time.monotonic()
+            self._reject(name, reason)
+            return None
+        received, age = received_at(self.node, msg, now, self.config.safety.use_header_stamps)
+        if age is not None:
+            with self.inputs.lock:
+                self.inputs.stamp_age[name] = age
+        return value, received
+
+    def _on_pose(self, msg: Any) -> None:
+        accepted = self._accept("pose", msg)
+        if accepted is not None:
+            with self.inputs.lock:
+                self.inputs.pose, self.inputs.pose_time = accepted
 
     def _on_odom(self, msg: Any) -> None:
-        twist = self._ros_io.read_twist(msg.twist)
-        reason = check_twist(twist, self.limits)
-        if reason is not None:
-            self._reject("odom", reason)
-            return
-        with self.inputs.lock:
-            self.inputs.twist = twist
-            self.inputs.odom_time = time.monotonic()
+        accepted = self._accept("odom", msg)
+        if accepted is not None:
+            with self.inputs.lock:
+                self.inputs.twist, self.inputs.odom_time = accepted
 
     def _on_detections(self, msg: Any) -> None:
-        now = time.monotonic()
-        points = self._ros_io.poses_from_pose_array(msg)
-        cfg = self.config
-        reason = check_detections(points, self.limits, in_map=msg.header.frame_id == cfg.frames.map)
-        if reason is not None:
-            self._reject("detections", reason)
+        accepted = self._accept("detections", msg)
+        if accepted is None:
             return
+        points, received = accepted
+        cfg = self.config
         with self.inputs.lock:
-            self.inputs.detections_time = now
-            pose = self.inputs.pose
-            if msg.header.frame_id != cfg.frames.map:
-                if pose is None:
-                    return
-                offset = cfg.frames.laser_offset
-                points = laser_to_map(points, pose, (offset[0], offset[1], offset[2]))
+            self.inputs.detections_time = received
+            points = self.laser_to_map(points, msg, self.inputs.pose)
+            if points is None:  # no pose yet to place them
+                return
             roi = cfg.hybrid.roi
             if roi is not None and len(points):
                 inside = (
                     (points[:, 0] >= roi[0]) & (points[:, 0] <= roi[1]) & (points[:, 1] >= roi[2]) & (points[:, 1] <= roi[3])
                 )
                 points = points[inside]
-            self.tracker.update(points, now)
+            self.tracker.update(points, received)
 
     def _on_goal(self, msg: Any) -> None:
-        with self.inputs.lock:
-            self.inputs.goal = (float(msg.pose.position.x), float(msg.pose.position.y))
-            self.inputs.goal_time = time.monotonic()
+        accepted = self._accept("goal", msg)
+        if accepted is not None:
+            with self.inputs.lock:
+                self.inputs.goal, self.inputs.goal_time = accepted
 
     def _on_safety(self, msg: Any) -> None:
         try:
@@ -247,6 +255,8 @@ class RosBridge:
                 "track_positions": positions.copy(),
                 "track_velocities": velocities.copy(),
                 "rejected": dict(inp.rejected),
+                "last_rejection": dict(inp.last_rejection),
+                "stamp_age": dict(inp.stamp_age),
             }
 
     def clear_stall(self) -> None:

@@ -23,6 +23,7 @@ __all__ = [
     "poses_from_pose_array",
     "qos",
     "read_twist",
+    "stamp_age",
 ]
 
 
@@ -72,6 +73,15 @@ def read_twist(msg: Any) -> tuple[float, float, float]:
     """``(vx, vy, wz)`` of a Twist or TwistStamped."""
     twist = msg.twist if hasattr(msg, "twist") else msg
     return float(twist.linear.x), float(twist.linear.y), float(twist.angular.z)
+
+
+def stamp_age(node: Any, stamp: Any) -> float | None:
+    """Seconds from a header stamp to the node's clock now (negative for a stamp in the future), or None when
+    the stamp is unset (zero)."""
+    stamp_ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    if stamp_ns == 0:
+        return None
+    return (node.get_clock().now().nanoseconds - stamp_ns) * 1e-9
 
 
 def pose2d_from_msg(pose: Any) -> tuple[float, float, float]:

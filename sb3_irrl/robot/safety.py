@@ -40,7 +40,8 @@ import numpy as np
 
 from sb3_irrl.common.process import set_parent_death_signal
 from sb3_irrl.robot.config import RobotConfig, SafetyConfig
-from sb3_irrl.robot.validation import InputLimits, check_detections, check_pose, check_twist
+from sb3_irrl.robot.inputs import read_input, received_at
+from sb3_irrl.robot.validation import InputLimits
 
 __all__ = ["GateOutput", "SafetyGate", "SafetyNode", "main", "set_parent_death_signal"]
 
@@ -239,31 +240,31 @@ class SafetyNode:
         self.rejected[name] += 1
         self.node.get_logger().warning(f"rejected {name} message #{self.rejected[name]}: {reason}", throttle_duration_sec=1.0)
 
-    def _on_pose(self, msg: Any) -> None:
-        reason = check_pose(self._ros_io.pose2d_from_msg(msg.pose.pose), self.limits)
+    def _accept(self, name: str, msg: Any) -> Any:
+        """The value of an acceptable message, recorded as received (by its stamp where older); None otherwise."""
+        now = self.clock()
+        value, reason = read_input(name, msg, self.config, self.limits)
         if reason is not None:
-            self._reject("pose", reason)
-            return
-        self.gate.input_received("pose", self.clock())
+            self._reject(name, reason)
+            return None
+        received, _ = received_at(self.node, msg, now, self.config.safety.use_header_stamps)
+        self.gate.input_received(name, received)
+        return value
+
+    def _on_pose(self, msg: Any) -> None:
+        self._accept("pose", msg)
 
     def _on_odom(self, msg: Any) -> None:
-        reason = check_twist(self._ros_io.read_twist(msg.twist), self.limits)
-        if reason is not None:
-            self._reject("odom", reason)
-            return
-        self.gate.input_received("odom", self.clock())
+        self._accept("odom", msg)
 
     def _on_detections(self, msg: Any) -> None:
-        now = self.clock()
-        points = self._ros_io.poses_from_pose_array(msg)
-        reason = check_detections(points, self.limits, in_map=msg.header.frame_id == self.config.frames.map)
-        if reason is not None:
-            self._reject("detections", reason)
-            return
-        self.gate.input_received("detections", now)
-        if self.config.safety.proximity_stop > 0:
-            distances = np.hypot(points[:, 0], points[:, 1]) if len(points) else []
-            self.gate.nearest_person(float(min(distances)) if len(distances) else math.inf)
+        points = self._accept("detections", msg)
+        if points is not None and self.config.safety.proximity_stop > 0:
+            # distance from the laser (a map-frame detection has no laser to measure from: it is not used)
+            in_laser = msg.header.frame_id != self.config.frames.map
+            self.gate.nearest_person(
+                float(np.hypot(points[:, 0], points[:, 1]).min()) if in_laser and len(points) else math.inf
+            )
 
     def _on_request(self, msg: Any) -> None:
         self.request(msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z)

@@ -80,7 +80,9 @@ class FramesConfig:
     :param laser: frame of the detections published by the simulated robot
     :param laser_offset: ``[x, y, yaw]`` of the laser frame in the base frame: detections whose
         ``frame_id`` is not the map frame are taken to be in the laser frame and moved to the map frame with
-        this offset and the latest pose (no tf: the tf2 wheels are not on PyPI, and the offset is fixed)
+        this offset and the latest pose when tf2 is not used
+    :param use_tf: look the laser-to-map transform up with tf2 at each detection frame's stamp when tf2 is
+        importable (on a ROS 2 robot; there are no tf2 wheels on PyPI); ``laser_offset`` is the fallback
     """
 
     map: str = "map"
@@ -88,6 +90,7 @@ class FramesConfig:
     base: str = "base_link"
     laser: str = "laser"
     laser_offset: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    use_tf: bool = True
 
 
 @dataclass
@@ -106,6 +109,9 @@ class SafetyConfig:
     :param input_timeouts: per input (``pose``, ``odom``, ``detections``), zero velocity when its last message
         was *received* longer ago than this, s
     :param required_inputs: inputs that must be fresh for any motion
+    :param use_header_stamps: a message whose header stamp is older than its receipt counts from its stamp
+        (a message delayed in transit goes stale as it should; needs the publisher's clock in step with this
+        machine's, e.g. chrony); stamps in the future and unset stamps count from the receipt
     :param require_subscriber: no motion until ``/cmd_vel`` has a subscriber
     :param proximity_stop: zero velocity while a detected person is closer than this to the laser, m (0 = off)
     :param spawn_process: the environment starts the gate as its own process (survives a killed learner and
@@ -128,6 +134,7 @@ class SafetyConfig:
     rearm_hold: float = 0.5
     input_timeouts: dict[str, float] = field(default_factory=lambda: {"pose": 0.3, "odom": 0.3, "detections": 0.4})
     required_inputs: list[str] = field(default_factory=lambda: ["pose", "odom", "detections"])
+    use_header_stamps: bool = True
     require_subscriber: bool = True
     proximity_stop: float = 0.0
     spawn_process: bool = True
@@ -246,7 +253,8 @@ class SimRobotConfig:
     :param control_topic: std_msgs/String JSON commands for tests and demos: ``{"mute": ["pose"]}`` stops
         publishing those inputs, ``{"unmute": [...]}`` resumes, ``{"set_pose": [x, y, yaw]}`` moves the robot,
         ``{"corrupt": {"input": "pose", "seconds": 0.15, "value": "nan"}}`` publishes bad values on an input
-        (``"nan"``, ``"inf"`` or ``"far"``: far outside the arena) for that long, at least one message
+        (``"nan"``, ``"inf"`` or ``"far"``: far outside the arena) for that long, at least one message;
+        ``{"stamp_offset": {"pose": -1.0}}`` stamps that input's messages 1 s in the past
     """
 
     physics_hz: float = 50.0

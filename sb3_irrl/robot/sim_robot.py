@@ -123,6 +123,8 @@ class SimRobotNode:
         self.muted: set[str] = set()
         #: input -> [until (monotonic s), messages still to corrupt, kind]: see :meth:`_corrupted`
         self._corrupt: dict[str, list[Any]] = {}
+        #: input -> seconds added to its header stamps (negative: the messages look delayed)
+        self._stamp_offset: dict[str, float] = {}
         self.node.create_subscription(String, sim.control_topic, self._on_control, 10)
         self._ros_io = ros_io
 
@@ -165,6 +167,7 @@ class SimRobotNode:
         with self._lock:
             self.muted |= set(command.get("mute", []))
             self.muted -= set(command.get("unmute", []))
+            self._stamp_offset.update({str(k): float(v) for k, v in command.get("stamp_offset", {}).items()})
             corrupt = command.get("corrupt")
             if corrupt is not None:
                 name, kind = corrupt["input"], corrupt.get("value", "nan")
@@ -205,6 +208,13 @@ class SimRobotNode:
             entry[1] = at_least - 1
             return str(kind)
 
+    def _stamp(self, name: str) -> Any:
+        """The header stamp of a message of ``name``: now, plus the offset a ``stamp_offset`` control set."""
+        from rclpy.duration import Duration
+
+        offset = self._stamp_offset.get(name, 0.0)
+        return (self.node.get_clock().now() + Duration(nanoseconds=int(offset * 1e9))).to_msg()
+
     @staticmethod
     def _bad_value(kind: str, good: float) -> float:
         return {"nan": math.nan, "inf": math.inf}.get(kind, good + 1e4)
@@ -214,7 +224,7 @@ class SimRobotNode:
             return
         bad = self._corrupted("odom")
         msg = self._Odometry()
-        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.stamp = self._stamp("odom")
         msg.header.frame_id = self.config.frames.odom
         msg.child_frame_id = self.config.frames.base
         with self._lock:
@@ -230,7 +240,7 @@ class SimRobotNode:
             return
         bad = self._corrupted("pose")
         msg = self._Pose()
-        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.stamp = self._stamp("pose")
         msg.header.frame_id = self.config.frames.map
         with self._lock:
             self._ros_io.fill_pose(msg.pose.pose, self.base.x, self.base.y, self.base.yaw)
@@ -270,7 +280,7 @@ class SimRobotNode:
             return
         cfg = self.config
         msg = self._PoseArray()
-        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.stamp = self._stamp("detections")
         msg.header.frame_id = cfg.frames.laser
         people = self.human_positions()
         if len(people):

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sb3_irrl.robot.settings import RobotConfig
+from sb3_irrl.robot.settings import FramesConfig, RobotConfig
 
-__all__ = ["InputLimits", "check_detections", "check_pose", "check_twist"]
+__all__ = ["InputLimits", "check_detections", "check_frame", "check_pose", "check_twist"]
 
 
 @dataclass(frozen=True)
@@ -96,4 +96,27 @@ def check_detections(points: np.ndarray, limits: InputLimits, in_map: bool) -> s
     far = np.hypot(points[:, 0], points[:, 1]) > limits.max_range
     if far.any():
         return f"{int(far.sum())} of {len(points)} detections farther than {limits.max_range} m from the laser"
+    return None
+
+
+#: per input, the settings naming the frames its messages may be in
+_FRAME_SETTINGS = {"pose": ("map",), "odom": ("odom",), "detections": ("laser", "map"), "goal": ("map",)}
+
+
+def check_frame(name: str, frame_id: str, frames: FramesConfig, child_frame_id: str | None = None) -> str | None:
+    """The message's ``header.frame_id`` (and odometry's ``child_frame_id``) against the configured frames.
+
+    :param name: ``pose`` (map frame), ``odom`` (odom frame, child the base frame), ``detections`` (laser or map
+        frame) or ``goal`` (map frame)
+    :param frame_id: the message's ``header.frame_id``
+    :param frames: the configured frames
+    :param child_frame_id: odometry's ``child_frame_id``
+    """
+    settings = _FRAME_SETTINGS[name]
+    allowed = [getattr(frames, key) for key in settings]
+    if frame_id not in allowed:
+        expected = " or ".join(f"{getattr(frames, key)!r} (frames.{key})" for key in settings)
+        return f"{name} message in frame {frame_id!r}, expected {expected}: fix the publisher or the frames settings"
+    if child_frame_id is not None and child_frame_id != frames.base:
+        return f"{name} message with child_frame_id {child_frame_id!r}, expected {frames.base!r} (frames.base)"
     return None

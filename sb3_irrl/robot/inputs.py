@@ -1,0 +1,129 @@
+"""Reading the robot's input messages: frame, plausibility and header stamp, shared by the environment and the gate.
+
+:func:`read_input` turns a message of one input (``pose``, ``odom``, ``detections``, ``goal``) into its value, or
+into the reason it is refused: a ``frame_id`` other than the configured one (:func:`~sb3_irrl.robot.validation.
+check_frame`), or an implausible value (NaN/inf, outside the arena: :mod:`sb3_irrl.robot.validation`).
+:func:`received_at` dates an accepted message: its receipt time, or earlier when its header stamp says it is
+older (``safety.use_header_stamps``), so a message delayed in transit goes stale as it should.
+
+:class:`LaserToMap` moves detections from the laser frame to the map frame: with tf2 when it is importable (it is
+on every ROS 2 robot; the PyPI wheels lack it), else with the latest pose and the fixed ``frames.laser_offset``.
+
+Messages are read by attribute only; rclpy is needed only where a node is passed.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from sb3_irrl.robot.geometry import laser_to_map, rotation, yaw_from_quaternion
+from sb3_irrl.robot.settings import RobotConfig
+from sb3_irrl.robot.validation import InputLimits, check_detections, check_frame, check_pose, check_twist
+
+__all__ = ["INPUTS", "LaserToMap", "read_input", "received_at"]
+
+#: the inputs that go stale (``goal`` is read the same way but never goes stale)
+INPUTS = ("pose", "odom", "detections")
+
+
+def _pose2d(pose: Any) -> tuple[float, float, float]:
+    q = pose.orientation
+    return float(pose.position.x), float(pose.position.y), yaw_from_quaternion(q.x, q.y, q.z, q.w)
+
+
+def read_input(name: str, msg: Any, config: RobotConfig, limits: InputLimits) -> tuple[Any, str | None]:
+    """``(value, None)`` for an acceptable message of input ``name``, ``(None, reason)`` otherwise.
+
+    Values: ``pose`` ``(x, y, yaw)`` (PoseWithCovarianceStamped), ``odom`` ``(vx, vy, wz)`` in the body frame
+    (Odometry), ``detections`` ``(N, 2)`` points in the message's frame (PoseArray), ``goal`` ``(x, y)``
+    (PoseStamped).
+    """
+    frames = config.frames
+    frame_id = str(msg.header.frame_id)
+    if name == "pose":
+        value: Any = _pose2d(msg.pose.pose)
+        return _first(check_frame("pose", frame_id, frames) or check_pose(value, limits), value)
+    if name == "odom":
+        t = msg.twist.twist
+        value = (float(t.linear.x), float(t.linear.y), float(t.angular.z))
+        reason = check_frame("odom", frame_id, frames, child_frame_id=str(msg.child_frame_id))
+        return _first(reason or check_twist(value, limits), value)
+    if name == "detections":
+        value = np.array([[p.position.x, p.position.y] for p in msg.poses], dtype=np.float64).reshape(-1, 2)
+        reason = check_frame("detections", frame_id, frames)
+        return _first(reason or check_detections(value, limits, in_map=frame_id == frames.map), value)
+    if name == "goal":
+        value = (float(msg.pose.position.x), float(msg.pose.position.y))
+        return _first(check_frame("goal", frame_id, frames) or check_pose((*value, 0.0), limits), value)
+    raise ValueError(f"unknown input {name!r}; known: pose, odom, detections, goal")
+
+
+def _first(reason: str | None, value: Any) -> tuple[Any, str | None]:
+    return (None, reason) if reason is not None else (value, None)
+
+
+def received_at(node: Any, msg: Any, now: float, use_stamps: bool) -> tuple[float, float | None]:
+    """When an accepted message counts as received, in the caller's monotonic clock, and its age at receipt.
+
+    :param node: an rclpy node (its clock reads the stamps: ROS time, or simulated time with ``use_sim_time``)
+    :param msg: the message (with ``header.stamp``)
+    :param now: the receipt time (monotonic clock)
+    :param use_stamps: date the message by its stamp when that is older than the receipt
+    :return: ``(time, age)``; ``age`` is None when the stamp is unset (zero), negative for a stamp in the future
+        (which never makes a message fresher than its receipt)
+    """
+    stamp = msg.header.stamp
+    stamp_ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    if stamp_ns == 0:
+        return now, None
+    age = (node.get_clock().now().nanoseconds - stamp_ns) * 1e-9
+    return (now - max(age, 0.0) if use_stamps else now), age
+
+
+class LaserToMap:
+    """Detections (laser frame) to the map frame: tf2 when importable and ``frames.use_tf``, else the fixed offset.
+
+    :param config: the robot configuration
+    :param node: the rclpy node that listens to ``/tf`` (None: the fixed offset only)
+    """
+
+    def __init__(self, config: RobotConfig, node: Any = None) -> None:
+        self.config = config
+        self.buffer: Any = None
+        self._listener: Any = None
+        if node is not None and config.frames.use_tf:
+            try:
+                import tf2_ros
+            except ImportError:
+                tf2_ros = None
+            if tf2_ros is not None:  # pragma: no cover - tf2 has no PyPI wheel; present on a ROS 2 robot
+                self.buffer = tf2_ros.Buffer()
+                self._listener = tf2_ros.TransformListener(self.buffer, node)
+
+    @property
+    def uses_tf(self) -> bool:
+        """Whether the transform comes from tf2."""
+        return self.buffer is not None
+
+    def __call__(self, points: np.ndarray, msg: Any, pose: tuple[float, float, float] | None) -> np.ndarray | None:
+        """``points`` of ``msg`` (in its frame) in the map frame, or None when no transform is known yet."""
+        frames = self.config.frames
+        if msg.header.frame_id == frames.map:
+            return points
+        if self.buffer is not None:  # pragma: no cover - see __init__
+            from rclpy.time import Time
+
+            try:
+                tf = self.buffer.lookup_transform(frames.map, msg.header.frame_id, Time.from_msg(msg.header.stamp))
+            except Exception:  # not yet known, extrapolation: the static offset below is the fallback
+                tf = None
+            if tf is not None:
+                t, q = tf.transform.translation, tf.transform.rotation
+                yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
+                return np.asarray(points, dtype=np.float64).reshape(-1, 2) @ rotation(yaw).T + np.array([t.x, t.y])
+        if pose is None:
+            return None
+        ox, oy, oyaw = frames.laser_offset
+        return laser_to_map(points, pose, (ox, oy, oyaw))
