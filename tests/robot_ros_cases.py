@@ -572,6 +572,53 @@ def test_wrong_frames_and_old_stamps_keep_the_robot_still(sim_robot: SimRobot) -
     assert all(c[1] == 0.0 and c[2] == 0.0 for c in moving), moving[:5]
 
 
+def test_tracks_with_ids_and_velocities_are_used_as_given(sim_robot: SimRobot) -> None:
+    """A tracker's PointCloud2 (x, y, vx, vy, id) in the map frame: the person reaches the observation with the
+    tracker's velocity and id; the same cloud without velocities and ids is tracked here (positions only)."""
+    from sb3_irrl.robot import ros_io
+    from sb3_irrl.robot.ros_env import RosCrowdNavEnv
+
+    cfg = base_config(topics={"detections": {"name": "/people_tracks", "type": "PointCloud2"}})
+    probe = Probe(cfg)
+    publisher = probe.node.create_publisher(
+        ros_io.detections_message_type(cfg), cfg.topics.detections.name, ros_io.qos(cfg.topics.detections)
+    )
+    full = [True]
+    stop = threading.Event()
+
+    def publish() -> None:
+        while not stop.is_set():
+            stamp = probe.node.get_clock().now().to_msg()
+            if full[0]:
+                msg = ros_io.make_track_cloud(stamp, "map", np.array([[1.0, -1.0]]), np.array([[0.5, 0.0]]), [42])
+            else:
+                msg = ros_io.make_track_cloud(stamp, "map", np.array([[1.0, -1.0]]))
+            publisher.publish(msg)
+            stop.wait(0.1)
+
+    thread = threading.Thread(target=publish, daemon=True)
+    thread.start()
+    env = RosCrowdNavEnv(cfg)
+    try:
+        obs, info = env.reset(seed=0)
+        assert info["n_detected"] == 1
+        snap = env._snapshot(time.monotonic())
+        assert snap["track_ids"] == [42]
+        # robot at (0, -2) facing +y: the person 1 m right and 1 m ahead, moving to the robot's right at 0.5 m/s
+        np.testing.assert_allclose(obs["humans"][0], [1.0, -1.0, 0.0, -0.5], atol=0.05)
+        full[0] = False
+        time.sleep(0.3)
+        obs, _ = env.reset(seed=1)  # forgets track 42; the positions-only person gets this tracker's first id
+        snap = env._snapshot(time.monotonic())
+        assert snap["track_ids"] == [0]
+        np.testing.assert_allclose(obs["humans"][0], [1.0, -1.0, 0.0, 0.0], atol=0.05)  # standing still
+    finally:
+        env.close()
+        stop.set()
+        thread.join()
+        probe.close()
+
+
 def wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -618,9 +665,28 @@ def test_online_workflow_resumes_after_a_kill(sim_robot: SimRobot, tmp_path) -> 
     assert getattr(checkpoint, "online_learn_episodes", None) == 1 and [r["index"] for r in learn_rows] == ["0"]
     assert checkpoint.num_timesteps == 100 + int(learn_rows[0]["steps"])
 
+    # the resumed run meets bad sensor data while it learns: 1 s of NaN poses, 0.15 s of infinite odometry,
+    # 1 s of NaN detection rows, by turns every 2.5 s; it must finish, its weights finite
     second = run()
-    output, _ = second.communicate(timeout=300)
+    probe = Probe(cfg)
+    bursts = [("pose", 1.0, "nan"), ("odom", 0.15, "inf"), ("detections", 1.0, "nan")]
+    sent = 0
+    try:
+        deadline = time.time() + 300
+        while second.poll() is None and time.time() < deadline:
+            learning = state_path.exists() and json.loads(state_path.read_text())["done"]["learn"] < 3
+            if learning and (out / "episodes.csv").exists():
+                name, seconds, value = bursts[sent % len(bursts)]
+                probe.send_control({"corrupt": {"input": name, "seconds": seconds, "value": value}})
+                sent += 1
+                time.sleep(2.5)
+            else:
+                time.sleep(0.2)
+        output, _ = second.communicate(timeout=60)
+    finally:
+        probe.close()
     assert second.returncode == 0, output[-3000:]
+    assert sent >= 3, f"only {sent} bursts were sent while the run learned"
     rows = read_csv(out / "episodes.csv")
     assert [(r["phase"], r["index"]) for r in rows] == [
         ("before", "0"),
@@ -634,7 +700,11 @@ def test_online_workflow_resumes_after_a_kill(sim_robot: SimRobot, tmp_path) -> 
     assert getattr(final, "online_learn_episodes", None) == 3
     assert final.num_timesteps == 100 + learned_steps  # the learner continued from the checkpoint, not restarted
     pre_params = torch.nn.utils.parameters_to_vector(IRRL.load(pre_path, device="cpu").policy.parameters())
-    assert not torch.equal(torch.nn.utils.parameters_to_vector(final.policy.parameters()), pre_params)
+    final_params = torch.nn.utils.parameters_to_vector(final.policy.parameters())
+    assert not torch.equal(final_params, pre_params)
+    assert bool(torch.isfinite(final_params).all()), "non-finite weights after the bad sensor data"
+    outcomes = [r["outcome"] for r in rows if r["phase"] == "learn" and r["index"] != "0"]
+    assert "aborted" in outcomes, f"no learning episode was aborted by the bad data: {outcomes}"
     table = (out / "table.md").read_text()
     assert "| Before |" in table and "| After |" in table and "Success" in table
     bags = sorted(p.name for p in (out / "bags").iterdir())

@@ -12,7 +12,8 @@ import pytest
 from sb3_irrl.robot.config import SafetyConfig, load_config
 from sb3_irrl.robot.drive import base_command
 from sb3_irrl.robot.geometry import rotation
-from sb3_irrl.robot.inputs import LaserToMap, read_input, received_at
+from sb3_irrl.robot.hybrid import DetectionTracker
+from sb3_irrl.robot.inputs import Detected, LaserToMap, read_input, received_at, tracks_from_cloud
 from sb3_irrl.robot.safety import SafetyGate
 from sb3_irrl.robot.sim_robot import DifferentialBase
 from sb3_irrl.robot.validation import InputLimits, check_detections, check_pose, check_twist
@@ -187,7 +188,7 @@ def test_frames_are_checked_against_the_settings() -> None:
     assert "expected 'laser' (frames.laser) or 'map' (frames.map)" in str(read_input("detections", people, cfg, limits)[1])
     people.header.frame_id = "laser"
     value, reason = read_input("detections", people, cfg, limits)
-    assert reason is None and value.tolist() == [[1.0, 0.5]]
+    assert reason is None and value.points.tolist() == [[1.0, 0.5]] and value.ids is None and value.velocities is None
     with pytest.raises(ValueError, match="unknown input 'scan'"):
         read_input("scan", people, cfg, limits)
 
@@ -209,8 +210,57 @@ def test_laser_to_map_without_tf_uses_the_offset() -> None:
     to_map = LaserToMap(cfg)
     assert not to_map.uses_tf
     msg = SimpleNamespace(header=_header("laser"))
-    # laser (1, 0) -> base (0.5, 1) (laser turned 90 degrees, 0.5 m ahead) -> map: robot at (2, 3) facing +y
-    np.testing.assert_allclose(to_map(np.array([[1.0, 0.0]]), msg, (2.0, 3.0, math.pi / 2)), [[1.0, 3.5]], atol=1e-12)
-    assert to_map(np.array([[1.0, 0.0]]), msg, None) is None
+    # laser (1, 0) -> base (0.5, 1) (laser turned 90 degrees, 0.5 m ahead) -> map: robot at (2, 3) facing +y;
+    # a velocity (1, 0) along the laser's x axis is (-1, 0) in the map (laser x = base y = map -x)
+    people = Detected(np.array([[1.0, 0.0]]), np.array([[1.0, 0.0]]), [4])
+    moved = to_map(people, msg, (2.0, 3.0, math.pi / 2))
+    assert moved is not None and moved.ids == [4]
+    np.testing.assert_allclose(moved.points, [[1.0, 3.5]], atol=1e-12)
+    np.testing.assert_allclose(moved.velocities, [[-1.0, 0.0]], atol=1e-12)
+    assert to_map(people, msg, None) is None
     msg.header.frame_id = "map"
-    np.testing.assert_allclose(to_map(np.array([[1.0, 0.0]]), msg, None), [[1.0, 0.0]])
+    np.testing.assert_allclose(to_map(people, msg, None).points, [[1.0, 0.0]])
+
+
+# ---------------------------------------------------------------------------------------------- tracks
+def _cloud(fields: list[tuple[str, int]], rows: list[tuple[float, ...]]) -> SimpleNamespace:
+    """A PointCloud2 look-alike: ``fields`` as (name, datatype) packed in order, one row per tuple."""
+    codes = {5: "i4", 6: "u4", 7: "f4", 8: "f8"}
+    dtype = np.dtype([(name, "<" + codes[kind]) for name, kind in fields])
+    data = np.array(rows, dtype=dtype).tobytes()
+    offsets = [dtype.fields[name][1] for name, _ in fields]
+    point_fields = [SimpleNamespace(name=n, datatype=k, offset=o) for (n, k), o in zip(fields, offsets)]
+    return SimpleNamespace(
+        header=_header("map"), fields=point_fields, width=len(rows), height=1, point_step=dtype.itemsize,
+        row_step=dtype.itemsize * len(rows), is_bigendian=False, data=data,
+    )  # fmt: skip
+
+
+def test_tracks_from_a_point_cloud() -> None:
+    full = _cloud([("x", 7), ("y", 7), ("vx", 7), ("vy", 7), ("id", 6)], [(1.0, 2.0, 0.5, -0.25, 7), (3.0, -1.0, 0.0, 0.0, 9)])
+    people, reason = tracks_from_cloud(full)
+    assert reason is None and people is not None and people.ids == [7, 9]
+    np.testing.assert_allclose(people.points, [[1.0, 2.0], [3.0, -1.0]])
+    np.testing.assert_allclose(people.velocities, [[0.5, -0.25], [0.0, 0.0]])
+    positions_only, _ = tracks_from_cloud(_cloud([("x", 8), ("y", 8)], [(1.5, 0.5)]))
+    assert positions_only is not None and positions_only.ids is None and positions_only.velocities is None
+    assert "need fields x, y" in str(tracks_from_cloud(_cloud([("x", 7), ("y", 7), ("vx", 7)], [(1.0, 2.0, 0.5)]))[1])
+    cfg = load_config(None)
+    fast = _cloud([("x", 7), ("y", 7), ("vx", 7), ("vy", 7), ("id", 5)], [(1.0, 2.0, 4.0, 0.0, 1)])
+    assert read_input("detections", fast, cfg, InputLimits.from_config(cfg))[1] == "1 of 1 tracks faster than 3.0 m/s"
+
+
+def test_given_track_ids_and_velocities_are_kept() -> None:
+    tracker = DetectionTracker(gate=1.0, timeout=0.5, smoothing=1.0)
+    tracker.update_tracks([7, 9], np.array([[0.0, 0.0], [5.0, 0.0]]), np.array([[0.4, 0.0], [0.0, 0.0]]), 0.0)
+    # 9 is not in the next frame (kept until its timeout); 7 jumps 2 m, beyond the gate: still 7, as given
+    tracker.update_tracks([7], np.array([[2.0, 0.0]]), np.array([[0.5, 0.1]]), 0.1)
+    ids, positions, velocities = tracker.current(0.1)
+    assert ids == [7, 9]
+    np.testing.assert_allclose(positions, [[2.0, 0.0], [5.0, 0.0]])
+    np.testing.assert_allclose(velocities, [[0.5, 0.1], [0.0, 0.0]])
+    assert tracker.current(0.61)[0] == []
+    # ids without velocities: differences of each id's positions (smoothing 1: the raw difference)
+    tracker.update_tracks([3], np.array([[0.0, 0.0]]), None, 1.0)
+    tracker.update_tracks([3], np.array([[0.1, 0.2]]), None, 1.2)
+    np.testing.assert_allclose(tracker.current(1.2)[2], [[0.5, 1.0]])

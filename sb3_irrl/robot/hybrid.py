@@ -8,7 +8,8 @@ No ROS here (plain numpy), so everything is testable without rclpy:
   by the simulator's own models (:class:`~sb3_irrl.envs.SocialForceCrowd`, :class:`~sb3_irrl.envs.ORCACrowd`)
   around the *real* robot. Both models are rotation invariant, so they run in the map frame directly.
 * :class:`DetectionTracker`: DR-SPAAM gives positions only; a nearest-neighbour tracker with a gate gives each
-  person a velocity (smoothed finite differences) and an id (for the whole-step collision check).
+  person a velocity (smoothed finite differences) and an id (for the whole-step collision check). A tracker's own
+  ids and velocities, where it gives them, are used as they are (:meth:`DetectionTracker.update_tracks`).
 * :func:`merge_humans`: one observation block from both sources, nearest ``max_humans`` kept.
 """
 
@@ -256,6 +257,47 @@ class DetectionTracker:
                 new_pos.append(positions[ti])
                 new_vel.append(velocities[ti])
                 new_seen.append(last_seen[ti])
+        self.ids = new_ids
+        self.positions = np.array(new_pos, dtype=np.float64).reshape(-1, 2)
+        self.velocities = np.array(new_vel, dtype=np.float64).reshape(-1, 2)
+        self.last_seen = np.array(new_seen, dtype=np.float64)
+
+    def update_tracks(self, ids: list[int], points: np.ndarray, velocities: np.ndarray | None, t: float) -> None:
+        """A frame of people tracked elsewhere (map frame): ids as given; velocities as given, or (None) smoothed
+        differences of each id's positions. Tracks absent from the frame survive until their timeout.
+
+        :param ids: one integer id per row
+        :param points: (N, 2) positions
+        :param velocities: (N, 2) velocities, or None
+        :param t: receipt time
+        """
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if len(ids) != len(points) or (velocities is not None and len(velocities) != len(points)):
+            raise ValueError(f"{len(ids)} ids, {len(points)} positions and velocities of another length")
+        alive = t - self.last_seen <= self.timeout
+        previous = {i: k for k, (i, a) in enumerate(zip(self.ids, alive)) if a}
+        new_ids, new_pos, new_vel, new_seen = [], [], [], []
+        for row, track_id in enumerate(ids):
+            k = previous.pop(int(track_id), None)
+            if velocities is not None:
+                velocity = np.asarray(velocities[row], dtype=np.float64)
+            elif k is not None and t - self.last_seen[k] > 1e-6:
+                raw = (points[row] - self.positions[k]) / (t - self.last_seen[k])
+                velocity = self.smoothing * raw + (1.0 - self.smoothing) * self.velocities[k]
+            else:
+                velocity = np.zeros(2) if k is None else self.velocities[k]
+            speed = float(np.hypot(*velocity))
+            if speed > self.max_speed:
+                velocity = velocity * (self.max_speed / speed)
+            new_ids.append(int(track_id))
+            new_pos.append(points[row])
+            new_vel.append(velocity)
+            new_seen.append(t)
+        for track_id, k in previous.items():
+            new_ids.append(track_id)
+            new_pos.append(self.positions[k])
+            new_vel.append(self.velocities[k])
+            new_seen.append(self.last_seen[k])
         self.ids = new_ids
         self.positions = np.array(new_pos, dtype=np.float64).reshape(-1, 2)
         self.velocities = np.array(new_vel, dtype=np.float64).reshape(-1, 2)

@@ -83,7 +83,7 @@ class RosBridge:
             raise
 
     def _setup_node(self) -> None:
-        from geometry_msgs.msg import PoseArray, PoseStamped, PoseWithCovarianceStamped, TwistStamped
+        from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, TwistStamped
         from nav_msgs.msg import Odometry
         from rclpy.executors import SingleThreadedExecutor
         from std_msgs.msg import String
@@ -99,7 +99,9 @@ class RosBridge:
         self.laser_to_map = LaserToMap(cfg, node)
         node.create_subscription(PoseWithCovarianceStamped, t.pose.name, self._on_pose, ros_io.qos(t.pose))
         node.create_subscription(Odometry, t.odom.name, self._on_odom, ros_io.qos(t.odom))
-        node.create_subscription(PoseArray, t.detections.name, self._on_detections, ros_io.qos(t.detections))
+        node.create_subscription(
+            ros_io.detections_message_type(cfg), t.detections.name, self._on_detections, ros_io.qos(t.detections)
+        )
         node.create_subscription(PoseStamped, t.goal.name, self._on_goal, ros_io.qos(t.goal))
         node.create_subscription(String, t.safety_status.name, self._on_safety, ros_io.qos(t.safety_status))
         self._marker_pub = node.create_publisher(MarkerArray, t.markers.name, ros_io.qos(t.markers))
@@ -188,20 +190,26 @@ class RosBridge:
         accepted = self._accept("detections", msg)
         if accepted is None:
             return
-        points, received = accepted
+        people, received = accepted
         cfg = self.config
         with self.inputs.lock:
             self.inputs.detections_time = received
-            points = self.laser_to_map(points, msg, self.inputs.pose)
-            if points is None:  # no pose yet to place them
+            people = self.laser_to_map(people, msg, self.inputs.pose)
+            if people is None:  # no pose yet to place them
                 return
+            points = people.points
             roi = cfg.hybrid.roi
+            inside = np.ones(len(points), dtype=bool)
             if roi is not None and len(points):
                 inside = (
                     (points[:, 0] >= roi[0]) & (points[:, 0] <= roi[1]) & (points[:, 1] >= roi[2]) & (points[:, 1] <= roi[3])
                 )
-                points = points[inside]
-            self.tracker.update(points, received)
+            if people.ids is None:
+                self.tracker.update(points[inside], received)
+            else:  # the tracker's own ids (and velocities, where it gives them)
+                velocities = None if people.velocities is None else people.velocities[inside]
+                ids = [i for i, keep in zip(people.ids, inside) if keep]
+                self.tracker.update_tracks(ids, points[inside], velocities, received)
 
     def _on_goal(self, msg: Any) -> None:
         accepted = self._accept("goal", msg)

@@ -7,7 +7,7 @@ variant, message <-> numpy conversions and the RViz2 markers.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -18,7 +18,9 @@ from sb3_irrl.robot.geometry import quaternion_from_yaw, yaw_from_quaternion
 
 __all__ = [
     "command_publisher",
+    "detections_message_type",
     "make_markers",
+    "make_track_cloud",
     "pose2d_from_msg",
     "poses_from_pose_array",
     "qos",
@@ -67,6 +69,50 @@ def command_message_type(config: RobotConfig) -> Any:
     from geometry_msgs.msg import Twist, TwistStamped
 
     return TwistStamped if config.topics.cmd_vel.type == "TwistStamped" else Twist
+
+
+def detections_message_type(config: RobotConfig) -> Any:
+    """The detections' message class: geometry_msgs/PoseArray (positions) or sensor_msgs/PointCloud2 (tracks)."""
+    if config.topics.detections.type == "PointCloud2":
+        from sensor_msgs.msg import PointCloud2
+
+        return PointCloud2
+    from geometry_msgs.msg import PoseArray
+
+    return PoseArray
+
+
+def make_track_cloud(
+    stamp: Any, frame: str, points: np.ndarray, velocities: np.ndarray | None = None, ids: Sequence[int] | None = None
+) -> Any:
+    """A sensor_msgs/PointCloud2 of tracked people: float32 fields x, y [, vx, vy] and uint32 id (where given)."""
+    from sensor_msgs.msg import PointCloud2, PointField
+
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    names = ["x", "y"] + (["vx", "vy"] if velocities is not None else [])
+    dtype = np.dtype([(name, "<f4") for name in names] + ([("id", "<u4")] if ids is not None else []))
+    rows = np.zeros(len(points), dtype=dtype)
+    rows["x"], rows["y"] = points[:, 0], points[:, 1]
+    if velocities is not None:
+        v = np.asarray(velocities, dtype=np.float64).reshape(-1, 2)
+        rows["vx"], rows["vy"] = v[:, 0], v[:, 1]
+    if ids is not None:
+        rows["id"] = np.asarray(ids, dtype=np.uint32)
+    msg = PointCloud2()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame
+    msg.height, msg.width = 1, len(points)
+    kinds = {"<f4": PointField.FLOAT32, "<u4": PointField.UINT32}
+    layout: Mapping[str, Any] = dtype.fields or {}
+    msg.fields = [
+        PointField(name=name, offset=int(layout[name][1]), datatype=kinds[layout[name][0].str], count=1) for name in layout
+    ]
+    msg.is_bigendian = False
+    msg.point_step = dtype.itemsize
+    msg.row_step = dtype.itemsize * len(points)
+    msg.data = rows.tobytes()
+    msg.is_dense = True
+    return msg
 
 
 def read_twist(msg: Any) -> tuple[float, float, float]:

@@ -201,7 +201,7 @@ class SafetyNode:
     """
 
     def __init__(self, config: RobotConfig, node: Any = None, clock: Callable[[], float] = time.monotonic) -> None:
-        from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped, TwistStamped
+        from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
         from nav_msgs.msg import Odometry
         from std_msgs.msg import String
 
@@ -226,7 +226,9 @@ class SafetyNode:
         self.rejected: dict[str, int] = {"pose": 0, "odom": 0, "detections": 0}
         node.create_subscription(PoseWithCovarianceStamped, topics.pose.name, self._on_pose, ros_io.qos(topics.pose))
         node.create_subscription(Odometry, topics.odom.name, self._on_odom, ros_io.qos(topics.odom))
-        node.create_subscription(PoseArray, topics.detections.name, self._on_detections, ros_io.qos(topics.detections))
+        node.create_subscription(
+            ros_io.detections_message_type(config), topics.detections.name, self._on_detections, ros_io.qos(topics.detections)
+        )
         node.create_subscription(TwistStamped, topics.cmd_request.name, self._on_request, ros_io.qos(topics.cmd_request))
         self._timer = node.create_timer(1.0 / config.safety.rate_hz, self._tick)
         self._publish_lock = threading.Lock()
@@ -258,8 +260,9 @@ class SafetyNode:
         self._accept("odom", msg)
 
     def _on_detections(self, msg: Any) -> None:
-        points = self._accept("detections", msg)
-        if points is not None and self.config.safety.proximity_stop > 0:
+        people = self._accept("detections", msg)
+        if people is not None and self.config.safety.proximity_stop > 0:
+            points = people.points
             # distance from the laser (a map-frame detection has no laser to measure from: it is not used)
             in_laser = msg.header.frame_id != self.config.frames.map
             self.gate.nearest_person(

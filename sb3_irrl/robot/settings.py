@@ -58,7 +58,9 @@ class TopicsConfig:
     odom: TopicConfig = field(default_factory=lambda: TopicConfig("/odom", "Odometry", "best_effort"))
     #: localization (emcl2), PoseWithCovarianceStamped in the map frame
     pose: TopicConfig = field(default_factory=lambda: TopicConfig("/mcl_pose", "PoseWithCovarianceStamped", "best_effort"))
-    #: people detections (DR-SPAAM), PoseArray in the laser frame (or the map frame)
+    #: people detections (DR-SPAAM), PoseArray in the laser frame (or the map frame), positions only; or a tracker's
+    #: people as ``PointCloud2`` with fields x, y and, where it gives them, vx, vy (ground velocity along the
+    #: frame's axes) and id
     detections: TopicConfig = field(default_factory=lambda: TopicConfig("/dr_spaam_detections", "PoseArray", "best_effort"))
     #: RViz2 "2D Goal Pose", used when ``episode.goal_source == "topic"``
     goal: TopicConfig = field(default_factory=lambda: TopicConfig("/goal_pose", "PoseStamped", "reliable"))
@@ -308,6 +310,10 @@ class RobotConfig:
                 raise ValueError(f"topics.{name}.name must be a ROS topic name, got {topic.name!r}")
             if topic.depth < 1:
                 raise ValueError(f"topics.{name}.depth must be >= 1, got {topic.depth}")
+        if self.topics.detections.type not in ("PoseArray", "PointCloud2"):
+            raise ValueError(
+                f"topics.detections.type must be 'PoseArray' or 'PointCloud2', got {self.topics.detections.type!r}"
+            )
         if self.topics.cmd_vel.type not in ("Twist", "TwistStamped"):
             raise ValueError(f"topics.cmd_vel.type must be 'Twist' or 'TwistStamped', got {self.topics.cmd_vel.type!r}")
         s = self.safety

@@ -35,6 +35,10 @@ from sb3_irrl.robot.hybrid import ShuttleFrame, VirtualCrowd, rotation
 __all__ = ["DifferentialBase", "MecanumBase", "SimRobotNode", "main"]
 
 
+#: ids of the simulated tracker's people (index + this), apart from the ids the environment's own tracker counts
+TRACK_ID_BASE = 100
+
+
 class MecanumBase:
     """Holonomic base kinematics: body velocity follows the command under acceleration limits.
 
@@ -116,7 +120,10 @@ class SimRobotNode:
         )
         self._odom_pub = self.node.create_publisher(Odometry, topics.odom.name, ros_io.qos(topics.odom))
         self._pose_pub = self.node.create_publisher(PoseWithCovarianceStamped, topics.pose.name, ros_io.qos(topics.pose))
-        self._det_pub = self.node.create_publisher(PoseArray, topics.detections.name, ros_io.qos(topics.detections))
+        self._tracks = topics.detections.type == "PointCloud2"  # a tracker's output: ids and velocities as well
+        self._det_pub = self.node.create_publisher(
+            ros_io.detections_message_type(config), topics.detections.name, ros_io.qos(topics.detections)
+        )
         self._Odometry, self._Pose, self._PoseArray = Odometry, PoseWithCovarianceStamped, PoseArray
         from std_msgs.msg import String
 
@@ -279,6 +286,9 @@ class SimRobotNode:
         if "detections" in self.muted:
             return
         cfg = self.config
+        if self._tracks:
+            self._publish_tracks()
+            return
         msg = self._PoseArray()
         msg.header.stamp = self._stamp("detections")
         msg.header.frame_id = cfg.frames.laser
@@ -301,6 +311,22 @@ class SimRobotNode:
             pose = self._geometry_pose()
             self._ros_io.fill_pose(pose, self._bad_value(bad, 1.0), 1.0, 0.0)
             msg.poses.append(pose)
+        self._det_pub.publish(msg)
+
+    def _publish_tracks(self) -> None:
+        """The pedestrians as a tracker would give them: PointCloud2 in the laser frame, ids and true velocities."""
+        cfg = self.config
+        with self._lock:
+            x, y, yaw = self.base.x, self.base.y, self.base.yaw
+        ox, oy, oyaw = cfg.frames.laser_offset
+        laser_yaw = yaw + oyaw
+        people = self.human_positions().reshape(-1, 2)
+        in_laser = ((people - np.array([x, y])) @ rotation(yaw) - np.array([ox, oy])) @ rotation(oyaw)
+        velocities = self.crowd.velocities.reshape(-1, 2) @ rotation(laser_yaw)
+        seen = np.hypot(in_laser[:, 0], in_laser[:, 1]) <= cfg.sim_robot.detection_range
+        ids = [TRACK_ID_BASE + i for i in np.flatnonzero(seen).tolist()]
+        stamp = self._stamp("detections")
+        msg = self._ros_io.make_track_cloud(stamp, cfg.frames.laser, in_laser[seen], velocities[seen], ids)
         self._det_pub.publish(msg)
 
     @staticmethod

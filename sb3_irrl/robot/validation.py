@@ -18,7 +18,7 @@ import numpy as np
 
 from sb3_irrl.robot.settings import FramesConfig, RobotConfig
 
-__all__ = ["InputLimits", "check_detections", "check_frame", "check_pose", "check_twist"]
+__all__ = ["InputLimits", "check_detections", "check_frame", "check_pose", "check_track_velocities", "check_twist"]
 
 
 @dataclass(frozen=True)
@@ -96,6 +96,17 @@ def check_detections(points: np.ndarray, limits: InputLimits, in_map: bool) -> s
     far = np.hypot(points[:, 0], points[:, 1]) > limits.max_range
     if far.any():
         return f"{int(far.sum())} of {len(points)} detections farther than {limits.max_range} m from the laser"
+    return None
+
+
+def check_track_velocities(velocities: np.ndarray, limits: InputLimits) -> str | None:
+    """A tracker's velocities, (N, 2): every row finite, no person faster than ``max_speed``."""
+    velocities = np.asarray(velocities, dtype=np.float64).reshape(-1, 2)
+    if not np.isfinite(velocities).all():
+        return f"non-finite track velocities in {len(velocities)} tracks"
+    fast = np.hypot(velocities[:, 0], velocities[:, 1]) > limits.max_speed
+    if fast.any():
+        return f"{int(fast.sum())} of {len(velocities)} tracks faster than {limits.max_speed} m/s"
     return None
 
 
