@@ -9,7 +9,9 @@ emcl2, ``/dr_spaam_detections`` PoseArray, ``/goal_pose``); a YAML or JSON file 
     cfg = load_config(None, overrides={"safety": {"max_speed": 0.5}})
     save_config(cfg, "robot.yaml")           # the full file, every setting written out
 
-The shipped ``sb3_irrl/robot/robot.yaml`` is :func:`default_config` written by :func:`save_config`.
+The shipped ``sb3_irrl/robot/robot.yaml`` is :func:`default_config` written by :func:`save_config`. A ROS 2
+parameters file (``/**: {ros__parameters: {safety: {rate_hz: 10.0}}}``) is read as well: the same file can go to
+``--params-file`` of the nodes, which declare the settings as parameters (:mod:`sb3_irrl.robot.ros_params`).
 Unknown keys and bad values raise :class:`ValueError` naming the key.
 
 The simulator's own settings (time step, time limit, radii, ``v_pref``, reward constants, ``max_humans``) are not
@@ -156,7 +158,21 @@ def _read_file(path: str) -> dict[str, Any]:
         return {}
     if not isinstance(data, dict):
         raise ValueError(f"{path}: the top level must be a mapping, got {type(data).__name__}")
-    return data
+    return _unwrap_ros_parameters(data)
+
+
+def _unwrap_ros_parameters(data: dict[str, Any]) -> dict[str, Any]:
+    """The settings of a ROS 2 parameters file (``<node or /**>: {ros__parameters: {...}}``), merged in file order;
+    any other mapping as it is."""
+    sections = [value for value in data.values() if isinstance(value, dict) and "ros__parameters" in value]
+    if not sections:
+        return data
+    if len(sections) != len(data):
+        raise ValueError("a ROS 2 parameters file holds only <node>: {ros__parameters: ...} sections")
+    merged: dict[str, Any] = {}
+    for section in sections:
+        merged = _deep_merge(merged, section["ros__parameters"] or {})
+    return merged
 
 
 def load_config(path: str | os.PathLike[str] | None = None, overrides: dict[str, Any] | None = None) -> RobotConfig:

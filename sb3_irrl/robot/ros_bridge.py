@@ -16,6 +16,7 @@ import signal
 import subprocess
 import threading
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -23,6 +24,7 @@ import numpy as np
 from sb3_irrl.robot.config import RobotConfig
 from sb3_irrl.robot.hybrid import DetectionTracker
 from sb3_irrl.robot.inputs import LaserToMap, read_input, received_at
+from sb3_irrl.robot.ros_params import declare_config
 from sb3_irrl.robot.validation import InputLimits
 
 __all__ = ["Inputs", "RosBridge"]
@@ -53,18 +55,19 @@ class Inputs:
 class RosBridge:
     """The environment's node, executor thread, subscriptions, requests to the gate and markers.
 
-    :param config: the robot configuration
-    :param tracker: the tracker the detections callback feeds (map frame)
+    :param config: the robot configuration; its settings become ROS parameters of the node
+        (:mod:`sb3_irrl.robot.ros_params`), and :attr:`config` is what they give
+    :param ros_args: ROS arguments for this process's nodes and the gate's process (``["--ros-args", "-r",
+        "__ns:=/robot1", "-p", "safety.max_speed:=0.5"]``: remapping, a namespace, parameters, ``--params-file``)
     """
 
-    def __init__(self, config: RobotConfig, tracker: DetectionTracker) -> None:
+    def __init__(self, config: RobotConfig, ros_args: Sequence[str] = ()) -> None:
         import rclpy
         from rclpy.signals import SignalHandlerOptions
 
         self.config = config
-        self.tracker = tracker
+        self.ros_args = list(ros_args)
         self.inputs = Inputs()
-        self.limits = InputLimits.from_config(config)
         self.closed = False
         self.callback_errors = 0
         self.last_request_time = -math.inf
@@ -75,7 +78,7 @@ class RosBridge:
         self._safety_node: Any = None
         self._rclpy = rclpy
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(args=["irrl", *self.ros_args], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         try:
             self._setup_node()
         except BaseException:
@@ -91,11 +94,15 @@ class RosBridge:
 
         from sb3_irrl.robot import ros_io
 
-        cfg = self.config
-        t = cfg.topics
         self._ros_io = ros_io
-        self.node = self._rclpy.create_node(f"{cfg.node_name}_env", context=self.context, start_parameter_services=False)
+        self.node = self._rclpy.create_node(f"{self.config.node_name}_env", context=self.context)
         node = self.node
+        self.config = cfg = declare_config(node, self.config)
+        t = cfg.topics
+        h = cfg.hybrid
+        self.limits = InputLimits.from_config(cfg)
+        #: the detected people, in the map frame (fed by the detections callback)
+        self.tracker = DetectionTracker(h.track_gate, h.track_timeout, h.velocity_smoothing)
         self.laser_to_map = LaserToMap(cfg, node)
         node.create_subscription(PoseWithCovarianceStamped, t.pose.name, self._on_pose, ros_io.qos(t.pose))
         node.create_subscription(Odometry, t.odom.name, self._on_odom, ros_io.qos(t.odom))
@@ -108,16 +115,13 @@ class RosBridge:
         self._TwistStamped = TwistStamped
         self._executor: Any = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(node)
-        if cfg.safety.spawn_process:
+        if cfg.safety.spawn_process or cfg.safety.external:
             self._request_pub = node.create_publisher(TwistStamped, t.cmd_request.name, ros_io.qos(t.cmd_request))
         else:
-            from sb3_irrl.robot.safety import SafetyNode
+            from sb3_irrl.robot.safety_node import SafetyNode
 
-            safety_node = self._rclpy.create_node(
-                f"{cfg.node_name}_safety", context=self.context, start_parameter_services=False
-            )
-            self._safety_node = SafetyNode(cfg, node=safety_node)
-            self._executor.add_node(safety_node)
+            self._safety_node = SafetyNode(cfg, context=self.context)
+            self._executor.add_node(self._safety_node)
         self._spin_thread = threading.Thread(target=self._spin, name="irrl-ros-executor", daemon=True)
         self._spin_thread.start()
 
@@ -136,7 +140,8 @@ class RosBridge:
         """Start the safety gate in its own process and wait (``ready_timeout`` s, 0 = not) for its first status."""
         from sb3_irrl.robot.launch import module_command
 
-        cmd = module_command("sb3_irrl.robot.safety", ["--config-json", json.dumps(self.config.to_dict()), "--parent-death"])
+        args = ["--config-json", json.dumps(self.config.to_dict()), "--parent-death", *self.ros_args]
+        cmd = module_command("sb3_irrl.robot.safety", args)
         self.safety_process = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
         if ready_timeout <= 0:
             return
@@ -327,6 +332,8 @@ class RosBridge:
             if getattr(self, "_executor", None) is not None:
                 self._executor.shutdown(timeout_sec=1.0)
                 self._executor = None  # destroyed now, while the context is still up
+            if self._safety_node is not None:
+                self._safety_node.destroy_node()
             if hasattr(self, "node"):
                 self.node.destroy_node()
         finally:

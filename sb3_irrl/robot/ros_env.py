@@ -46,6 +46,7 @@ import subprocess
 import threading
 import time
 import weakref
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -56,7 +57,6 @@ from sb3_irrl.robot.config import RobotConfig, load_config
 from sb3_irrl.robot.drive import base_command
 from sb3_irrl.robot.episode import judge_step
 from sb3_irrl.robot.hybrid import (
-    DetectionTracker,
     ShuttleFrame,
     VirtualCrowd,
     merge_humans,
@@ -75,6 +75,8 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
     :param config: a :class:`RobotConfig`, a path to a YAML/JSON file, or None for the defaults
     :param ready_timeout: seconds the constructor waits for the safety gate process to start (0 = do not wait)
     :param install_sigterm_handler: turn SIGTERM into ``SystemExit`` (when no handler is set) so ``close()`` runs
+    :param ros_args: ROS arguments of the node (and the gate's process): ``["--ros-args", "-r", "__ns:=/robot1",
+        "-r", "/cmd_vel:=/base/cmd_vel", "-p", "safety.max_speed:=0.5", "--params-file", "params.yaml"]``
     """
 
     metadata = {"render_modes": []}
@@ -84,6 +86,7 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         config: RobotConfig | str | os.PathLike[str] | None = None,
         ready_timeout: float = 30.0,
         install_sigterm_handler: bool = True,
+        ros_args: Sequence[str] = (),
     ) -> None:
         super().__init__()
         cfg = config if isinstance(config, RobotConfig) else load_config(config)
@@ -99,12 +102,13 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
             cfg.hybrid.n_virtual, cfg.hybrid.human_policy, cfg.hybrid.cooperative, cfg.hybrid.randomize_attributes, self.task
         )
         self._warm_up()
-        h = cfg.hybrid
-        self.tracker = DetectionTracker(h.track_gate, h.track_timeout, h.velocity_smoothing)
         self._closed = False
-        self.bridge = RosBridge(cfg, self.tracker)
+        self.bridge = RosBridge(cfg, ros_args)
+        #: the settings with the node's ROS parameters applied
+        self.config = self.bridge.config
+        self.tracker = self.bridge.tracker
         try:
-            if cfg.safety.spawn_process:
+            if self.config.safety.spawn_process and not self.config.safety.external:
                 self.bridge.start_safety_process(ready_timeout)
         except BaseException:
             self.close()

@@ -20,30 +20,24 @@ frame) and the gate decides, at a fixed rate and on every request, what reaches 
 Safety stops are immediate (not ramped): the base's own deceleration applies. Run as its own process
 (``python -m sb3_irrl.robot.safety --config robot.yaml``; the environment starts it so by default, with the
 parent-death signal set, so a killed learner also stops the robot at once) or inside the learner's process
-(:class:`SafetyNode` on any executor).
+(:class:`~sb3_irrl.robot.safety_node.SafetyNode`, an rclpy ``Node``, on any executor).
 
 :class:`SafetyGate` is the decision logic alone (no ROS), tested directly.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import threading
-import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from sb3_irrl.common.process import set_parent_death_signal
-from sb3_irrl.robot.config import RobotConfig, SafetyConfig
-from sb3_irrl.robot.inputs import read_input, received_at
-from sb3_irrl.robot.validation import InputLimits
+from sb3_irrl.robot.config import SafetyConfig
 
-__all__ = ["GateOutput", "SafetyGate", "SafetyNode", "main", "set_parent_death_signal"]
+__all__ = ["GateOutput", "SafetyGate", "main", "set_parent_death_signal"]
 
 
 @dataclass
@@ -192,153 +186,20 @@ class SafetyGate:
         return GateOutput(vx, vy, wz, True, "ok")
 
 
-class SafetyNode:
-    """The gate as a ROS 2 node: subscribes the inputs and the requests, publishes ``/cmd_vel`` and a status.
+def __getattr__(name: str) -> Any:
+    if name == "SafetyNode":  # the ROS node needs rclpy; the gate's logic above does not
+        from sb3_irrl.robot.safety_node import SafetyNode
 
-    :param config: the robot configuration
-    :param node: an existing rclpy node to attach to (None = create one named ``<node_name>_safety``)
-    :param clock: monotonic clock (tests may pass their own)
-    """
-
-    def __init__(self, config: RobotConfig, node: Any = None, clock: Callable[[], float] = time.monotonic) -> None:
-        from geometry_msgs.msg import PoseWithCovarianceStamped, TwistStamped
-        from nav_msgs.msg import Odometry
-        from std_msgs.msg import String
-
-        from sb3_irrl.robot import ros_io
-
-        self.config = config
-        self.clock = clock
-        self._ros_io = ros_io
-        self.gate = SafetyGate(config.safety)
-        self._own_node = node is None
-        if node is None:
-            import rclpy
-
-            node = rclpy.create_node(f"{config.node_name}_safety")
-        self.node = node
-        topics = config.topics
-        self._cmd_pub, self._make_cmd = ros_io.command_publisher(node, config)
-        self._status_pub = node.create_publisher(String, topics.safety_status.name, ros_io.qos(topics.safety_status))
-        self._String = String
-        self.limits = InputLimits.from_config(config)
-        #: messages rejected by the plausibility checks, per input (they do not count as received)
-        self.rejected: dict[str, int] = {"pose": 0, "odom": 0, "detections": 0}
-        node.create_subscription(PoseWithCovarianceStamped, topics.pose.name, self._on_pose, ros_io.qos(topics.pose))
-        node.create_subscription(Odometry, topics.odom.name, self._on_odom, ros_io.qos(topics.odom))
-        node.create_subscription(
-            ros_io.detections_message_type(config), topics.detections.name, self._on_detections, ros_io.qos(topics.detections)
-        )
-        node.create_subscription(TwistStamped, topics.cmd_request.name, self._on_request, ros_io.qos(topics.cmd_request))
-        self._timer = node.create_timer(1.0 / config.safety.rate_hz, self._tick)
-        self._publish_lock = threading.Lock()
-        self._last_reason = ""
-        self._last_status_time = -math.inf
-        self.published = 0
-        self.last_output = GateOutput(0.0, 0.0, 0.0, False, "not started")
-        self._closed = False
-
-    def _reject(self, name: str, reason: str) -> None:
-        self.rejected[name] += 1
-        self.node.get_logger().warning(f"rejected {name} message #{self.rejected[name]}: {reason}", throttle_duration_sec=1.0)
-
-    def _accept(self, name: str, msg: Any) -> Any:
-        """The value of an acceptable message, recorded as received (by its stamp where older); None otherwise."""
-        now = self.clock()
-        value, reason = read_input(name, msg, self.config, self.limits)
-        if reason is not None:
-            self._reject(name, reason)
-            return None
-        received, _ = received_at(self.node, msg, now, self.config.safety.use_header_stamps)
-        self.gate.input_received(name, received)
-        return value
-
-    def _on_pose(self, msg: Any) -> None:
-        self._accept("pose", msg)
-
-    def _on_odom(self, msg: Any) -> None:
-        self._accept("odom", msg)
-
-    def _on_detections(self, msg: Any) -> None:
-        people = self._accept("detections", msg)
-        if people is not None and self.config.safety.proximity_stop > 0:
-            points = people.points
-            # distance from the laser (a map-frame detection has no laser to measure from: it is not used)
-            in_laser = msg.header.frame_id != self.config.frames.map
-            self.gate.nearest_person(
-                float(np.hypot(points[:, 0], points[:, 1]).min()) if in_laser and len(points) else math.inf
-            )
-
-    def _on_request(self, msg: Any) -> None:
-        self.request(msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z)
-
-    def request(self, vx: float, vy: float, wz: float) -> None:
-        """A velocity request (body frame), from a subscription or directly from the learner's thread."""
-        self.gate.request(vx, vy, wz, self.clock())
-        self._publish()
-
-    def _tick(self) -> None:
-        self._publish()
-
-    def has_subscriber(self) -> bool:
-        """Whether ``/cmd_vel`` has at least one subscriber."""
-        return bool(self._cmd_pub.get_subscription_count() > 0)
-
-    def _publish(self) -> None:
-        with self._publish_lock:
-            if self._closed:
-                return
-            now = self.clock()
-            out = self.gate.output(now, self.has_subscriber())
-            self._cmd_pub.publish(self._make_cmd(out.vx, out.vy, out.wz))
-            self.published += 1
-            self.last_output = out
-            if out.reason != self._last_reason or now - self._last_status_time > 0.5:
-                status = {
-                    "moving": out.moving,
-                    "reason": out.reason,
-                    "command": [out.vx, out.vy, out.wz],
-                    "invalid_requests": self.gate.invalid_requests,
-                    "rejected_inputs": dict(self.rejected),
-                }
-                self._status_pub.publish(self._String(data=json.dumps(status)))
-                self._last_reason = out.reason
-                self._last_status_time = now
-
-    def stop(self, reason: str = "stopped", repeats: int | None = None) -> None:
-        """Latch zero and publish it ``repeats`` times (default ``safety.stop_repeats``), 10 ms apart."""
-        self.gate.stop(reason)
-        repeats = self.config.safety.stop_repeats if repeats is None else repeats
-        with self._publish_lock:
-            if self._closed:
-                return
-            for i in range(max(repeats, 1)):
-                self._cmd_pub.publish(self._make_cmd(0.0, 0.0, 0.0))
-                if i + 1 < repeats:
-                    time.sleep(0.01)
-            self.last_output = GateOutput(0.0, 0.0, 0.0, False, reason)
-
-    def close(self, reason: str = "closed") -> None:
-        """Stop (zero published, ``reason`` latched), then release the ROS entities."""
-        if self._closed:
-            return
-        self.stop(reason)
-        with self._publish_lock:
-            self._closed = True
-        try:
-            self._timer.cancel()
-            if self._own_node:
-                self.node.destroy_node()
-        except Exception:  # pragma: no cover - shutdown races
-            pass
+        return SafetyNode
+    raise AttributeError(f"module 'sb3_irrl.robot.safety' has no attribute {name!r}")
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the gate as a process until SIGINT/SIGTERM (``python -m sb3_irrl.robot.safety``)."""
-    from sb3_irrl.robot.node_process import node_parser, run_node
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the gate as a process until SIGINT/SIGTERM (``python -m sb3_irrl.robot.safety [--config FILE]
+    [--ros-args ...]``); see :func:`sb3_irrl.robot.safety_node.main`."""
+    from sb3_irrl.robot.safety_node import main as node_main
 
-    args = node_parser("sb3_irrl safety gate: learner requests -> /cmd_vel").parse_args(argv)
-    return run_node(args, SafetyNode, "safety gate ready")
+    return node_main(args)
 
 
 if __name__ == "__main__":

@@ -118,6 +118,8 @@ class SafetyConfig:
     :param proximity_stop: zero velocity while a detected person is closer than this to the laser, m (0 = off)
     :param spawn_process: the environment starts the gate as its own process (survives a killed learner and
         zeroes the robot); False runs it in the learner's process
+    :param external: the gate runs as a node of its own, started by someone else (a launch file,
+        :mod:`sb3_irrl.robot.launch`): the environment only sends it requests (``spawn_process`` is then ignored)
     :param stop_repeats: zero commands published on shutdown (signals, close, exceptions)
     :param arena: ``[xmin, xmax, ymin, ymax]`` of the map region a plausible pose lies in, m (None = the shuttle
         points grown by ``arena_margin``); a pose outside is rejected like a NaN one (:mod:`sb3_irrl.robot.validation`)
@@ -140,6 +142,7 @@ class SafetyConfig:
     require_subscriber: bool = True
     proximity_stop: float = 0.0
     spawn_process: bool = True
+    external: bool = False
     stop_repeats: int = 3
     arena: list[float] | None = None
     arena_margin: float = 20.0
