@@ -619,6 +619,56 @@ def test_tracks_with_ids_and_velocities_are_used_as_given(sim_robot: SimRobot) -
         probe.close()
 
 
+def test_launch_starts_the_three_nodes_in_a_namespace_with_remapping_and_parameters(tmp_path) -> None:
+    """``python -m sb3_irrl.robot.launch``: the simulated robot, the gate and a learner, all in ``/lab`` (relative
+    topic names), ``cmd_vel`` remapped to ``base/cmd_vel``, ``safety.max_speed`` set to 0.4 by a ROS parameter;
+    the learner asks for 0.6 m/s, the base gets 0.4 m/s on /lab/base/cmd_vel; SIGTERM stops all three."""
+    import shlex
+
+    from sb3_irrl.robot.config import save_config
+
+    names = {"cmd_vel": "cmd_vel", "odom": "odom", "pose": "mcl_pose", "detections": "dr_spaam_detections"}
+    names.update(goal="goal_pose", markers="virtual_pedestrians")
+    names.update(cmd_request="irrl/cmd_request", safety_status="irrl/safety_status")
+    topics = {key: {"name": name} for key, name in names.items()}
+    cfg = base_config(topics=topics, safety={"external": True}, sim_robot={"control_topic": "irrl/sim_robot/control"})
+    path = tmp_path / "lab.yaml"
+    save_config(cfg, path)
+    learner = script_command(HERE, ["learner", "--config", str(path)])
+    command = module_command(
+        "sb3_irrl.robot.launch",
+        ["--config", str(path), "--namespace", "/lab", "--sim-robot", "--learner", shlex.join(learner),
+         "--ros-args", "-r", "cmd_vel:=base/cmd_vel", "-p", "safety.max_speed:=0.4"],
+    )  # fmt: skip
+    launcher = subprocess.Popen(command, stdin=subprocess.DEVNULL)
+    probe = Probe(base_config(topics={"cmd_vel": {"name": "/lab/base/cmd_vel"}}))
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            with probe.lock:
+                speeds = [math.hypot(c[1], c[2]) for c in probe.commands]
+            if len([v for v in speeds if v > 0.35]) >= 10:
+                break
+            assert launcher.poll() is None, f"the launcher exited with {launcher.returncode}"
+            time.sleep(0.1)
+        assert speeds and max(speeds) == pytest.approx(0.4, abs=1e-6), max(speeds or [0.0])
+        nodes = set(probe.node.get_node_names_and_namespaces())
+        assert {("irrl_sim_robot", "/lab"), ("irrl_safety", "/lab"), ("irrl_env", "/lab")} <= nodes, nodes
+        topic_names = {name for name, _ in probe.node.get_topic_names_and_types()}
+        assert {"/lab/base/cmd_vel", "/lab/odom", "/lab/mcl_pose", "/lab/irrl/cmd_request"} <= topic_names
+        assert "/cmd_vel" not in topic_names and "/lab/cmd_vel" not in topic_names
+        launcher.send_signal(signal.SIGTERM)
+        assert launcher.wait(timeout=20) == 128 + signal.SIGTERM
+        time.sleep(0.3)
+        with probe.lock:
+            assert probe.commands[-1][1:] == (0.0, 0.0, 0.0)
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+            launcher.wait()
+        probe.close()
+
+
 def wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -720,14 +770,17 @@ def test_online_workflow_resumes_after_a_kill(sim_robot: SimRobot, tmp_path) -> 
 def learner_main(argv: list[str]) -> int:
     """A learner process: the environment driven forward at constant speed, episode after episode."""
     parser = argparse.ArgumentParser()
-    parser.add_argument("--config-json", required=True)
+    parser.add_argument("--config-json", default=None)
+    parser.add_argument("--config", default=None, help="a configuration file instead of --config-json")
     parser.add_argument("--speed", type=float, default=0.6)
     parser.add_argument("--nan-after", type=float, default=-1.0, help="one NaN action this many seconds after moving")
+    parser.add_argument("--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=None)
     args = parser.parse_args(argv)
     from sb3_irrl.robot.config import config_from_dict
     from sb3_irrl.robot.ros_env import RosCrowdNavEnv
 
-    env = RosCrowdNavEnv(config_from_dict(json.loads(args.config_json)))
+    config = config_from_dict(json.loads(args.config_json)) if args.config_json else load_config(args.config)
+    env = RosCrowdNavEnv(config, ros_args=["--ros-args", *args.ros_args] if args.ros_args is not None else [])
     pid = env._safety_process.pid if env._safety_process is not None else -1
     print(f"SAFETY_PID {pid}", flush=True)
     nan_at = None

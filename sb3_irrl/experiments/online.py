@@ -68,6 +68,7 @@ class OnlineSettings:
     :param sim_robot: also start the simulated robot
     :param fresh: refuse to resume an existing run
     :param verbose: print a line per episode
+    :param ros_args: ROS arguments of the nodes (``["--ros-args", "-r", "__ns:=/robot1"]``), the simulated robot's too
     """
 
     model: str
@@ -84,6 +85,7 @@ class OnlineSettings:
     sim_robot: bool = False
     fresh: bool = False
     verbose: bool = True
+    ros_args: list[str] = field(default_factory=list)
 
 
 # ---------------------------------------------------------------------------------------------- the run
@@ -163,10 +165,12 @@ def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], 
         from sb3_irrl.robot.launch import module_command
 
         sim_process = subprocess.Popen(
-            module_command("sb3_irrl.robot.sim_robot", ["--config-json", json.dumps(cfg.to_dict()), "--parent-death"]),
+            module_command(
+                "sb3_irrl.robot.sim_robot", ["--config-json", json.dumps(cfg.to_dict()), "--parent-death", *s.ros_args]
+            ),
             stdin=subprocess.DEVNULL,
         )
-    env = RosCrowdNavEnv(cfg)
+    env = RosCrowdNavEnv(cfg, ros_args=s.ros_args)
     try:
         # the learner: the checkpoint (it knows how many episodes it learned) or the pre-trained model
         source = ckpt_path if os.path.exists(ckpt_path) else s.model
@@ -306,6 +310,13 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sim-robot", action="store_true", help="also start the simulated robot (no hardware)")
     parser.add_argument("--fresh", action="store_true", help="refuse to resume an existing run in --out")
     parser.add_argument("--quiet", action="store_true")
+    parser.add_argument(
+        "--ros-args",
+        dest="ros_args",
+        nargs=argparse.REMAINDER,
+        default=None,
+        help="ROS arguments of the nodes to the end of the line: -r __ns:=/robot1, -r from:=to, -p name:=value",
+    )
 
 
 def _run_from_args(args: argparse.Namespace) -> int:
@@ -323,6 +334,7 @@ def _run_from_args(args: argparse.Namespace) -> int:
         sim_robot=args.sim_robot,
         fresh=args.fresh,
         verbose=not args.quiet,
+        ros_args=["--ros-args", *args.ros_args] if args.ros_args is not None else [],
     )
     result = run_online(settings)
     if result["table"]:
