@@ -36,9 +36,14 @@ extras = {
         "ros-nav-msgs==5.3.6",
         "ros-visualization-msgs==5.3.6",
         "ros-std-msgs==5.3.6",
+        # detections as PointCloud2 (a tracker's ids and velocities)
+        "ros-sensor-msgs==5.3.6",
         "rosbags>=0.11",
         "pyyaml",
     ],
+    # A robot with ROS 2 (Humble, Jazzy) from its distribution's packages: rclpy and the messages come from
+    # /opt/ros/<distro> (source its setup.bash); only the pure-Python parts of the robot extra are needed.
+    "robot-system": ["rosbags>=0.11", "pyyaml"],
 }
 # The ROS 2 tests (tests/test_robot_ros.py: real rclpy nodes in a private network namespace) run in CI too.
 extras["tests"] += extras["robot"]

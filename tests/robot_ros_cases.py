@@ -669,6 +669,80 @@ def test_launch_starts_the_three_nodes_in_a_namespace_with_remapping_and_paramet
         probe.close()
 
 
+def _ros_wheel_entries() -> tuple[list[str], list[str]]:
+    """Top-level site-packages entries of the ROS 2 wheels, and the other entries (the rest of the environment)."""
+    import importlib.metadata as metadata
+    import site
+
+    site_dir = next(p for p in site.getsitepackages() if os.path.isdir(os.path.join(p, "rclpy")))
+    ros: set[str] = set()
+    for dist in metadata.distributions():
+        name = (dist.metadata["Name"] or "").lower().replace("_", "-")
+        files = list(dist.files or [])
+        installs_beside = any(f.parts[0] == ".." for f in files)  # shared libraries into <prefix>/lib, share/
+        if name.startswith(("ros-", "rosidl-", "rosgraph-")) or installs_beside:
+            ros |= {f.parts[0] for f in files if f.parts[0] not in ("..", "__pycache__")}
+    entries = [e for e in os.listdir(site_dir) if not e.endswith(".pth") and e != "__pycache__"]
+    return [os.path.join(site_dir, e) for e in entries if e in ros], [
+        os.path.join(site_dir, e) for e in entries if e not in ros
+    ]
+
+
+def test_the_package_runs_on_a_system_ros_layout(tmp_path) -> None:
+    """ROS 2 laid out as a distribution installs it (``/opt/ros/<distro>``: ``lib/`` with the shared libraries,
+    ``share/`` with the ament index, ``lib/python3.X/site-packages`` with rclpy and the messages, found through
+    ``PYTHONPATH``/``LD_LIBRARY_PATH``/``AMENT_PREFIX_PATH`` as ``setup.bash`` sets them), and an interpreter that
+    sees no ROS wheel: the safety gate node starts and takes a parameter from the command line."""
+    import rclpy
+
+    rclpy_dir = os.path.dirname(os.path.dirname(rclpy.__file__))
+    if not os.path.isdir(os.path.join(sys.prefix, "share", "ament_index")) or not rclpy_dir.startswith(sys.prefix):
+        pytest.skip(f"rclpy is not from the PyPI wheels ({rclpy.__file__}): this machine's own layout is in use")
+    ros_entries, other_entries = _ros_wheel_entries()
+    prefix = tmp_path / "opt" / "ros" / "jazzy"
+    py = f"python{sys.version_info.major}.{sys.version_info.minor}"
+    ros_site, lib, deps = prefix / "lib" / py / "site-packages", prefix / "lib", tmp_path / "deps"
+    for folder in (ros_site, deps):
+        folder.mkdir(parents=True)
+    for entry in ros_entries:
+        if entry.endswith(".libs"):  # the wheels' vendored libraries: in <prefix>/lib on a distribution
+            for name in os.listdir(entry):
+                if not (lib / name).exists():  # the same vendored library in several wheels
+                    (lib / name).symlink_to(os.path.join(entry, name))
+        else:
+            (ros_site / os.path.basename(entry)).symlink_to(entry)
+    for entry in other_entries:
+        (deps / os.path.basename(entry)).symlink_to(entry)
+    for name in os.listdir(os.path.join(sys.prefix, "lib")):
+        if ".so" in name and not (lib / name).exists():
+            (lib / name).symlink_to(os.path.join(sys.prefix, "lib", name))
+    (prefix / "share").symlink_to(os.path.join(sys.prefix, "share"))
+    project = os.path.dirname(os.path.dirname(HERE))
+    env = {key: value for key, value in os.environ.items() if not key.startswith(("_ROS_WHEELS", "LD_LIBRARY", "PYTHON"))}
+    env.update(
+        PYTHONPATH=os.pathsep.join([project, str(deps), str(ros_site)]),
+        LD_LIBRARY_PATH=str(lib),
+        AMENT_PREFIX_PATH=str(prefix),
+        RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
+    )
+    check = (
+        "import json, sys, rclpy\n"
+        "from sb3_irrl.robot.config import load_config\n"
+        "from sb3_irrl.robot.safety_node import SafetyNode\n"
+        "rclpy.init(args=['x', '--ros-args', '-p', 'safety.max_speed:=0.7'])\n"
+        "node = SafetyNode(load_config(None))\n"
+        "print(json.dumps({'rclpy': rclpy.__file__, 'max_speed': node.config.safety.max_speed,"
+        " 'wheels': [p for p in sys.path if 'site-packages' in p and 'opt/ros' not in p and 'deps' not in p]}))\n"
+        "node.close(); node.destroy_node(); rclpy.shutdown()\n"
+    )
+    # -S: no site-packages of this interpreter (and so none of the wheels' start-up hooks)
+    run = subprocess.run([sys.executable, "-S", "-c", check], env=env, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr[-3000:]
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    assert result["rclpy"].startswith(str(ros_site)), result
+    assert result["max_speed"] == 0.7 and result["wheels"] == [], result
+
+
 def wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 

@@ -27,7 +27,10 @@ def default_topics(config: Any) -> dict[str, tuple[str, Any]]:
         t.cmd_vel.name: (cmd_type, t.cmd_vel),
         t.odom.name: ("nav_msgs/msg/Odometry", t.odom),
         t.pose.name: ("geometry_msgs/msg/PoseWithCovarianceStamped", t.pose),
-        t.detections.name: ("geometry_msgs/msg/PoseArray", t.detections),
+        t.detections.name: (
+            "sensor_msgs/msg/PointCloud2" if t.detections.type == "PointCloud2" else "geometry_msgs/msg/PoseArray",
+            t.detections,
+        ),
         t.markers.name: ("visualization_msgs/msg/MarkerArray", t.markers),
         t.cmd_request.name: ("geometry_msgs/msg/TwistStamped", t.cmd_request),
         t.safety_status.name: ("std_msgs/msg/String", t.safety_status),

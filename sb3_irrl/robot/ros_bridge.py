@@ -237,9 +237,7 @@ class RosBridge:
         if self.closed:
             return
         now = time.monotonic()
-        gap = now - self.last_request_time
-        if math.isfinite(gap) and gap > self.config.safety.command_timeout:
-            self.stall = max(gap, self.stall or 0.0)
+        self.check_stall(now)
         self.last_request_time = now
         if self.stall is not None and all(math.isfinite(v) for v in (vx, vy, wz)):
             vx = vy = wz = 0.0  # the watchdog stopped the robot: it stays stopped until the next reset
@@ -271,6 +269,14 @@ class RosBridge:
                 "last_rejection": dict(inp.last_rejection),
                 "stamp_age": dict(inp.stamp_age),
             }
+
+    def check_stall(self, now: float) -> float | None:
+        """Note a stall when the last request is older than ``safety.command_timeout`` at ``now`` (the gate's
+        watchdog has stopped the robot); returns :attr:`stall`."""
+        gap = now - self.last_request_time
+        if math.isfinite(gap) and gap > self.config.safety.command_timeout:
+            self.stall = max(gap, self.stall or 0.0)
+        return self.stall
 
     def clear_stall(self) -> None:
         """Allow motion again after a stall (a reset: the episode it interrupted is over); the gap before the next
