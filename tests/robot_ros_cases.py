@@ -652,8 +652,11 @@ def test_launch_starts_the_three_nodes_in_a_namespace_with_remapping_and_paramet
             assert launcher.poll() is None, f"the launcher exited with {launcher.returncode}"
             time.sleep(0.1)
         assert speeds and max(speeds) == pytest.approx(0.4, abs=1e-6), max(speeds or [0.0])
-        nodes = set(probe.node.get_node_names_and_namespaces())
-        assert {("irrl_sim_robot", "/lab"), ("irrl_safety", "/lab"), ("irrl_env", "/lab")} <= nodes, nodes
+        expected = {("irrl_sim_robot", "/lab"), ("irrl_safety", "/lab"), ("irrl_env", "/lab")}
+        deadline = time.time() + 15  # the graph (ros_discovery_info) may lag behind the topics
+        while not expected <= (nodes := set(probe.node.get_node_names_and_namespaces())) and time.time() < deadline:
+            time.sleep(0.2)
+        assert expected <= nodes, nodes
         topic_names = {name for name, _ in probe.node.get_topic_names_and_types()}
         assert {"/lab/base/cmd_vel", "/lab/odom", "/lab/mcl_pose", "/lab/irrl/cmd_request"} <= topic_names
         assert "/cmd_vel" not in topic_names and "/lab/cmd_vel" not in topic_names

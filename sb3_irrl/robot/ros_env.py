@@ -6,14 +6,18 @@ way (e.g. in :class:`~sb3_irrl.wrappers.ResidualActionWrapper`). Success, collis
 are the simulator's (:func:`sb3_irrl.robot.episode.judge_step`: the rule and constants of the task,
 :class:`~sb3_irrl.envs.task.CrowdNavTask`).
 
-**Inputs** (receipt times in this process' monotonic clock): ``/mcl_pose`` (map pose), ``/odom`` (body twist),
-``/dr_spaam_detections`` (people; laser frame -> map with the latest pose and ``frames.laser_offset``; tracked for
-velocities), ``/goal_pose`` (``episode.goal_source = "topic"``). **Outputs**: velocity requests to the safety gate
-(:mod:`sb3_irrl.robot.safety`, a separate process by default, which alone publishes ``/cmd_vel``), RViz2 markers.
+**Inputs** (read and checked by :mod:`sb3_irrl.robot.inputs`: frames, plausibility, header stamps; times in this
+process' monotonic clock): ``/mcl_pose`` (map pose), ``/odom`` (body twist), ``/dr_spaam_detections`` (people;
+laser frame -> map through tf2 or the latest pose and ``frames.laser_offset``; tracked for velocities, or a
+tracker's ids and velocities), ``/goal_pose`` (``episode.goal_source = "topic"``). **Outputs**: velocity requests
+to the safety gate (:mod:`sb3_irrl.robot.safety`, a separate process by default, which alone publishes
+``/cmd_vel``), RViz2 markers. The robot's state, the observation and the markers are
+:class:`~sb3_irrl.robot.scene.Scene`'s; the reset's motions :class:`~sb3_irrl.robot.motions.ResetMotions`'.
 
 **Step** (fixed rate, period ``time_step``): the action (body ``[vx, vy]``; NaN/inf -> zero, see
 ``episode.on_invalid_action``; clipped to ``|u| <= v_pref`` as in the simulator) is sent at once, with a yaw-rate
-term holding the heading set at reset; the virtual pedestrians choose their velocities from the state at the
+term holding the heading set at reset (a differential base gets ``(v, omega)`` instead:
+:mod:`sb3_irrl.robot.drive`); the virtual pedestrians choose their velocities from the state at the
 start of the step (the simulator's order) and move for one period; the step returns at the next tick of a fixed
 grid (``time_step`` after the previous one; a late call starts a new grid and is counted in ``info["late"]``),
 with the observation of that moment. Between calls the gate holds the last request for ``safety.command_timeout``
@@ -32,7 +36,7 @@ test case ``k``).
 ``n_humans_dropped`` (pedestrians beyond ``max_humans``), ``stale_inputs``, ``rejected_inputs`` (implausible
 messages so far, per input: NaN/inf, a pose outside the arena, see :mod:`sb3_irrl.robot.validation`; they do not
 refresh their input, which then goes stale), ``safety`` (the gate's last status), and ``aborted`` when stale
-inputs ended the episode.
+inputs or a stall ended the episode.
 """
 
 from __future__ import annotations
