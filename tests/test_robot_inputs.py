@@ -14,6 +14,7 @@ from sb3_irrl.robot.drive import base_command
 from sb3_irrl.robot.geometry import rotation
 from sb3_irrl.robot.hybrid import DetectionTracker
 from sb3_irrl.robot.inputs import Detected, LaserToMap, read_input, received_at, tracks_from_cloud
+from sb3_irrl.robot.ros_params import parameter_items
 from sb3_irrl.robot.safety import SafetyGate
 from sb3_irrl.robot.sim_robot import DifferentialBase
 from sb3_irrl.robot.validation import InputLimits, check_detections, check_pose, check_twist
@@ -264,3 +265,27 @@ def test_given_track_ids_and_velocities_are_kept() -> None:
     tracker.update_tracks([3], np.array([[0.0, 0.0]]), None, 1.0)
     tracker.update_tracks([3], np.array([[0.1, 0.2]]), None, 1.2)
     np.testing.assert_allclose(tracker.current(1.2)[2], [[0.5, 1.0]])
+
+
+# ---------------------------------------------------------------------------------------------- ROS parameters
+def test_a_ros_parameters_file_is_a_configuration(tmp_path) -> None:
+    path = tmp_path / "params.yaml"
+    path.write_text(
+        "/**:\n  ros__parameters:\n    safety: {max_speed: 0.5, input_timeouts: {pose: 0.25, odom: 0.3, detections: 0.5}}\n"
+        "irrl_safety:\n  ros__parameters:\n    safety: {rate_hz: 40.0}\n    topics: {cmd_vel: {name: base/cmd_vel}}\n"
+    )
+    cfg = load_config(path)
+    assert (cfg.safety.max_speed, cfg.safety.rate_hz, cfg.topics.cmd_vel.name) == (0.5, 40.0, "base/cmd_vel")
+    assert cfg.safety.input_timeouts == {"pose": 0.25, "odom": 0.3, "detections": 0.5}
+    path.write_text("/**:\n  ros__parameters:\n    safety: {max_speed: 0.5}\nsafety: {rate_hz: 40.0}\n")
+    with pytest.raises(ValueError, match="holds only <node>: .ros__parameters"):
+        load_config(path)
+
+
+def test_settings_with_a_ros_type_are_parameters() -> None:
+    items = parameter_items(load_config(None))
+    assert items["topics.cmd_vel.name"] == "/cmd_vel" and items["safety.rate_hz"] == 20.0
+    assert items["safety.input_timeouts.pose"] == 0.3 and items["safety.required_inputs"] == ["pose", "odom", "detections"]
+    assert items["frames.laser_offset"] == [0.0, 0.0, 0.0] and items["drive.mode"] == "holonomic"
+    # no ROS type: a list of lists, free-form keyword arguments, unset values; the node name is fixed
+    assert not {"episode.shuttle_points", "sim_env", "hybrid.roi", "safety.arena", "node_name"} & set(items)
