@@ -278,7 +278,7 @@ def test_a_ros_parameters_file_is_a_configuration(tmp_path) -> None:
     assert (cfg.safety.max_speed, cfg.safety.rate_hz, cfg.topics.cmd_vel.name) == (0.5, 40.0, "base/cmd_vel")
     assert cfg.safety.input_timeouts == {"pose": 0.25, "odom": 0.3, "detections": 0.5}
     path.write_text("/**:\n  ros__parameters:\n    safety: {max_speed: 0.5}\nsafety: {rate_hz: 40.0}\n")
-    with pytest.raises(ValueError, match="holds only <node>: .ros__parameters"):
+    with pytest.raises(ValueError, match="a ROS 2 parameters file holds only"):
         load_config(path)
 
 
