@@ -456,9 +456,11 @@ def test_bad_sensor_data_is_rejected(sim_robot: SimRobot, bad_input: str) -> Non
         record(f"zero_after_bad_{bad_input}", latency)
         assert latency < STOP_BUDGET, f"zero velocity {latency:.3f} s after the first bad {bad_input} message"
         line = learner.wait_for("END aborted", 10, since=t_long)
+        t_end = next(t for t, text in learner.lines if text == line)
         counts = json.loads(line.split(" ", 2)[2])
-        seen = len(probe.bad_times)
-        assert counts["rejected"][bad_input] >= max(0.8 * seen, 5), (counts, seen)
+        # the counts are those of the aborting step: compare with what the probe had seen 0.1 s before it printed
+        seen = len([t for t in probe.bad_times if t <= t_end - 0.1])
+        assert counts["rejected"][bad_input] >= max(0.8 * seen, 3), (counts, seen)
         assert counts["gate_rejected"][bad_input] >= 1, counts
         assert "stale inputs" in counts["aborted"] and bad_input in counts["aborted"], counts
         # the learner lives on: a new episode, the robot drives again

@@ -101,16 +101,15 @@ class RosCrowdNavEnv(Scene, ResetMotions, gym.Env[dict[str, np.ndarray], np.ndar
         self.time_step = float(self.task.time_step)
         self.v_pref = float(self.task.robot_v_pref)
         self.max_humans = self.task.padding
-        self.crowd = VirtualCrowd(
-            cfg.hybrid.n_virtual, cfg.hybrid.human_policy, cfg.hybrid.cooperative, cfg.hybrid.randomize_attributes, self.task
-        )
-        self._warm_up()
         self._closed = False
         self.bridge = RosBridge(cfg, ros_args)
         #: the settings with the node's ROS parameters applied
         self.config = self.bridge.config
         self.tracker = self.bridge.tracker
         try:
+            h = self.config.hybrid
+            self.crowd = VirtualCrowd(h.n_virtual, h.human_policy, h.cooperative, h.randomize_attributes, self.task)
+            self._warm_up()
             if self.config.safety.spawn_process and not self.config.safety.external:
                 self.bridge.start_safety_process(ready_timeout)
         except BaseException:
