@@ -71,7 +71,7 @@ def private_network() -> None:
 class Probe:
     """An rclpy node in this process: records /cmd_vel and publishes on demand."""
 
-    def __init__(self, config: RobotConfig) -> None:
+    def __init__(self, config: RobotConfig, watch: str | None = None) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
@@ -97,11 +97,39 @@ class Probe:
         self.node.create_subscription(
             pose_type, config.topics.pose.name, lambda _m: self.pose_times.append(time.time()), ros_io.qos(config.topics.pose)
         )
+        #: receipt times of implausible messages on the watched input (``watch``: pose, odom or detections)
+        self.bad_times: list[float] = []
+        if watch is not None:
+            self._watch(config, watch)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = False
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
+
+    def _watch(self, config: RobotConfig, name: str) -> None:
+        from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
+        from nav_msgs.msg import Odometry
+
+        from sb3_irrl.robot import ros_io
+        from sb3_irrl.robot.validation import InputLimits, check_detections, check_pose, check_twist
+
+        limits = InputLimits.from_config(config)
+        topic = getattr(config.topics, name)
+
+        def bad(msg: Any) -> bool:
+            if name == "pose":
+                return check_pose(ros_io.pose2d_from_msg(msg.pose.pose), limits) is not None
+            if name == "odom":
+                return check_twist(ros_io.read_twist(msg.twist), limits) is not None
+            return check_detections(ros_io.poses_from_pose_array(msg), limits, in_map=False) is not None
+
+        def on_message(msg: Any) -> None:
+            if bad(msg):
+                self.bad_times.append(time.time())
+
+        msg_type = {"pose": PoseWithCovarianceStamped, "odom": Odometry, "detections": PoseArray}[name]
+        self.node.create_subscription(msg_type, topic.name, on_message, ros_io.qos(topic))
 
     def _on_cmd(self, msg: Any) -> None:
         from sb3_irrl.robot.ros_io import read_twist
@@ -198,11 +226,11 @@ class Learner:
         for line in self.process.stdout:
             self.lines.append((time.time(), line.strip()))
 
-    def wait_for(self, prefix: str, timeout: float) -> str:
+    def wait_for(self, prefix: str, timeout: float, since: float = -math.inf) -> str:
         deadline = time.time() + timeout
         while time.time() < deadline:
-            for _, line in list(self.lines):
-                if line.startswith(prefix):
+            for t, line in list(self.lines):
+                if line.startswith(prefix) and t >= since:
                     return line
             if self.process.poll() is not None:
                 break
@@ -379,13 +407,72 @@ def test_faults_stop_the_robot_within_half_a_second(sim_robot: SimRobot, fault: 
             time.sleep(0.3)
             tail = [c for c in sim_robot.commands() if c[0] > t_fault + latency]
             assert all(c[1:] == (0.0, 0.0, 0.0) for c in tail), "a non-zero command after the stop"
-        if fault == "stalled":  # the learner wakes up: the robot drives again
+        if fault == "stalled":
+            # the learner wakes up: the robot stays stopped, the episode ends, the next reset moves it again
+            time.sleep(0.3)
+            t_cont = time.time()
             learner.process.send_signal(signal.SIGCONT)
-            wait_moving(sim_robot, timeout=15)
+            line = learner.wait_for("END aborted", 10, since=t_cont)
+            t_end = next(t for t, text in learner.lines if text == line)
+            assert json.loads(line.split(" ", 2)[2])["aborted"].startswith("stalled: "), line
+            time.sleep(0.6)
+            moving = [c for c in sim_robot.commands() if t_fault + latency < c[0] < t_end + 0.4 and any(c[1:])]
+            assert not moving, f"the robot drove on after the stall: {moving[:5]}"
+            record("stall_end_after_resume", t_end - t_cont)
+            wait_moving(sim_robot, timeout=40)
     finally:
         learner.close()
         if probe is not None:
             probe.close()
+
+
+@pytest.mark.parametrize("bad_input", ["pose", "odom", "detections"])
+def test_bad_sensor_data_is_rejected(sim_robot: SimRobot, bad_input: str) -> None:
+    """NaN, inf and far-off values on one input in bursts of one message, 0.15 s and 1 s: every bad message is
+    rejected and counted; the short bursts leave the episode running; the long one stops the robot within 0.5 s
+    of its first bad message and aborts the episode; the learner goes on to the next episode and drives again."""
+    cfg = base_config()
+    probe = Probe(cfg, watch=bad_input)
+    learner = Learner(cfg, "--speed", "0.3")
+    try:
+        learner.wait_for("SAFETY_PID", 60)
+        wait_moving(sim_robot)
+        t_first = probe.send_control({"corrupt": {"input": bad_input, "seconds": 0.0, "value": "nan"}})
+        time.sleep(0.5)
+        probe.send_control({"corrupt": {"input": bad_input, "seconds": 0.15, "value": "inf"}})
+        time.sleep(0.6)
+        short_bursts = len(probe.bad_times)
+        assert short_bursts >= 2, f"the short bursts were not published ({short_bursts} bad messages seen)"
+        t_long = probe.send_control({"corrupt": {"input": bad_input, "seconds": 1.0, "value": "far"}})
+        # an episode ended by its input going stale alone would be the short bursts' doing (several inputs stale
+        # at once is this process starved on a loaded machine, which the gate rightly stops for too)
+        ended = [text for t, text in learner.lines if text.startswith("END") and t >= t_first]
+        assert not [text for text in ended if f'"stale inputs: {bad_input}"' in text], f"a short burst aborted: {ended}"
+        deadline = time.time() + 3.0
+        while time.time() < deadline and not [t for t in probe.bad_times if t >= t_long]:
+            time.sleep(0.01)
+        first_bad = min(t for t in probe.bad_times if t >= t_long)
+        latency = zero_latency(sim_robot, first_bad)
+        record(f"zero_after_bad_{bad_input}", latency)
+        assert latency < STOP_BUDGET, f"zero velocity {latency:.3f} s after the first bad {bad_input} message"
+        line = learner.wait_for("END aborted", 10, since=t_long)
+        t_end = next(t for t, text in learner.lines if text == line)
+        counts = json.loads(line.split(" ", 2)[2])
+        # the counts are those of the aborting step: compare with what the probe had seen 0.1 s before it printed
+        seen = len([t for t in probe.bad_times if t <= t_end - 0.1])
+        assert counts["rejected"][bad_input] >= max(0.8 * seen, 3), (counts, seen)
+        assert counts["gate_rejected"][bad_input] >= 1, counts
+        assert "stale inputs" in counts["aborted"] and bad_input in counts["aborted"], counts
+        # the learner lives on: a new episode, the robot drives again
+        t_end = time.time()
+        deadline = time.time() + 40
+        while time.time() < deadline and not [1 for t, text in learner.lines if text == "RESET" and t >= t_end]:
+            assert learner.process.poll() is None, "the learner exited"
+            time.sleep(0.05)
+        wait_moving(sim_robot)
+    finally:
+        learner.close()
+        probe.close()
 
 
 def _state(pid: int) -> str:
@@ -419,6 +506,250 @@ def test_in_process_gate_and_twist_stamped(tmp_path) -> None:
         robot.close()
     assert commands and commands[-1][1:] == (0.0, 0.0, 0.0)
     assert max(math.hypot(c[1], c[2]) for c in commands) == pytest.approx(1.0, abs=1e-6)  # v_pref reached, not exceeded
+
+
+def test_differential_drive_turns_the_holonomic_command_into_v_and_omega(tmp_path) -> None:
+    """A differential base and ``drive.mode = differential``: the request (0.3, 0.2) reaches the base as
+    v = 0.3 m/s, omega = 0.2 / 0.4 = 0.5 rad/s (look-ahead 0.4 m), never sideways; the robot turns at that rate."""
+    from sb3_irrl.robot.ros_env import RosCrowdNavEnv
+
+    cfg = base_config(drive={"kinematics": "differential", "mode": "differential", "lookahead": 0.4})
+    robot = SimRobot(cfg, str(tmp_path / "commands.log"))
+    env = RosCrowdNavEnv(cfg)
+    try:
+        env.reset(seed=0)
+        yaw_start = env._robot_yaw
+        t_start = time.time()
+        for _ in range(8):  # 2 s
+            _, _, terminated, truncated, info = env.step(np.array([0.3, 0.2]))
+            assert not (terminated or truncated), info
+        np.testing.assert_allclose(info["executed_action"], [0.3, 0.2], atol=1e-6)
+        turned = wrap(env._robot_yaw - yaw_start)
+    finally:
+        env.close()
+        time.sleep(0.3)
+        commands = robot.commands()
+        robot.close()
+    during = [c for c in commands if t_start + 0.5 < c[0] < t_start + 1.9]
+    assert len(during) > 10
+    assert all(c[2] == 0.0 for c in commands), "a sideways command reached the differential base"
+    np.testing.assert_allclose([c[1] for c in during], 0.3, atol=1e-6)
+    np.testing.assert_allclose([c[3] for c in during], 0.5, atol=1e-6)
+    # 2 s at 0.5 rad/s, less the ramp-up (4 rad/s^2: 0.03 rad) and the last observation's age
+    assert 0.8 < turned < 1.05, turned
+
+
+def test_wrong_frames_and_old_stamps_keep_the_robot_still(sim_robot: SimRobot) -> None:
+    """Detections in a frame other than the configured laser frame are refused, and reset says why; poses whose
+    header stamp is 1 s old are stale on arrival; with both right, the robot is ready."""
+    from sb3_irrl.robot.ros_env import RosCrowdNavEnv
+
+    probe = Probe(base_config())
+    try:
+        env = RosCrowdNavEnv(base_config(frames={"laser": "base_scan"}, episode={"reset_timeout": 3.0}))
+        try:
+            with pytest.raises(RuntimeError) as error:
+                env.reset(seed=0)
+            message = str(error.value)
+            assert "stale inputs ['detections']" in message, message
+            assert "detections message in frame 'laser', expected 'base_scan' (frames.laser) or 'map' (frames.map)" in message
+            assert env._snapshot(time.monotonic())["rejected"]["detections"] >= 10
+        finally:
+            env.close()
+        probe.send_control({"stamp_offset": {"pose": -1.0}})
+        env = RosCrowdNavEnv(base_config(episode={"reset_timeout": 3.0}))
+        try:
+            with pytest.raises(RuntimeError, match=r"stale inputs \['pose'\]"):
+                env.reset(seed=0)
+            assert env._snapshot(time.monotonic())["stamp_age"]["pose"] == pytest.approx(1.0, abs=0.1)
+            probe.send_control({"stamp_offset": {"pose": 0.0}})
+            _, info = env.reset(seed=0)
+            assert info["start"] == [0.0, -2.0]
+        finally:
+            env.close()
+    finally:
+        probe.close()
+    moving = [c for c in sim_robot.commands() if any(c[1:])]
+    # only the reset's turn to face the goal may move the robot, never while an input was refused
+    assert all(c[1] == 0.0 and c[2] == 0.0 for c in moving), moving[:5]
+
+
+def test_tracks_with_ids_and_velocities_are_used_as_given(sim_robot: SimRobot) -> None:
+    """A tracker's PointCloud2 (x, y, vx, vy, id) in the map frame: the person reaches the observation with the
+    tracker's velocity and id; the same cloud without velocities and ids is tracked here (positions only)."""
+    from sb3_irrl.robot import ros_io
+    from sb3_irrl.robot.ros_env import RosCrowdNavEnv
+
+    cfg = base_config(topics={"detections": {"name": "/people_tracks", "type": "PointCloud2"}})
+    probe = Probe(cfg)
+    publisher = probe.node.create_publisher(
+        ros_io.detections_message_type(cfg), cfg.topics.detections.name, ros_io.qos(cfg.topics.detections)
+    )
+    full = [True]
+    stop = threading.Event()
+
+    def publish() -> None:
+        while not stop.is_set():
+            stamp = probe.node.get_clock().now().to_msg()
+            if full[0]:
+                msg = ros_io.make_track_cloud(stamp, "map", np.array([[1.0, -1.0]]), np.array([[0.5, 0.0]]), [42])
+            else:
+                msg = ros_io.make_track_cloud(stamp, "map", np.array([[1.0, -1.0]]))
+            publisher.publish(msg)
+            stop.wait(0.1)
+
+    thread = threading.Thread(target=publish, daemon=True)
+    thread.start()
+    env = RosCrowdNavEnv(cfg)
+    try:
+        obs, info = env.reset(seed=0)
+        assert info["n_detected"] == 1
+        snap = env._snapshot(time.monotonic())
+        assert snap["track_ids"] == [42]
+        # robot at (0, -2) facing +y: the person 1 m right and 1 m ahead, moving to the robot's right at 0.5 m/s
+        np.testing.assert_allclose(obs["humans"][0], [1.0, -1.0, 0.0, -0.5], atol=0.05)
+        full[0] = False
+        time.sleep(0.3)
+        obs, _ = env.reset(seed=1)  # forgets track 42; the positions-only person gets this tracker's first id
+        snap = env._snapshot(time.monotonic())
+        assert snap["track_ids"] == [0]
+        np.testing.assert_allclose(obs["humans"][0], [1.0, -1.0, 0.0, 0.0], atol=0.05)  # standing still
+    finally:
+        env.close()
+        stop.set()
+        thread.join()
+        probe.close()
+
+
+def test_launch_starts_the_three_nodes_in_a_namespace_with_remapping_and_parameters(tmp_path) -> None:
+    """``python -m sb3_irrl.robot.launch``: the simulated robot, the gate and a learner, all in ``/lab`` (relative
+    topic names), ``cmd_vel`` remapped to ``base/cmd_vel``, ``safety.max_speed`` set to 0.4 by a ROS parameter;
+    the learner asks for 0.6 m/s, the base gets 0.4 m/s on /lab/base/cmd_vel; SIGTERM stops all three."""
+    import shlex
+
+    from sb3_irrl.robot.config import save_config
+
+    names = {"cmd_vel": "cmd_vel", "odom": "odom", "pose": "mcl_pose", "detections": "dr_spaam_detections"}
+    names.update(goal="goal_pose", markers="virtual_pedestrians")
+    names.update(cmd_request="irrl/cmd_request", safety_status="irrl/safety_status")
+    topics = {key: {"name": name} for key, name in names.items()}
+    cfg = base_config(topics=topics, safety={"external": True}, sim_robot={"control_topic": "irrl/sim_robot/control"})
+    path = tmp_path / "lab.yaml"
+    save_config(cfg, path)
+    learner = script_command(HERE, ["learner", "--config", str(path)])
+    command = module_command(
+        "sb3_irrl.robot.launch",
+        ["--config", str(path), "--namespace", "/lab", "--sim-robot", "--learner", shlex.join(learner),
+         "--ros-args", "-r", "cmd_vel:=base/cmd_vel", "-p", "safety.max_speed:=0.4"],
+    )  # fmt: skip
+    launcher = subprocess.Popen(command, stdin=subprocess.DEVNULL)
+    probe = Probe(base_config(topics={"cmd_vel": {"name": "/lab/base/cmd_vel"}}))
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            with probe.lock:
+                speeds = [math.hypot(c[1], c[2]) for c in probe.commands]
+            if len([v for v in speeds if v > 0.35]) >= 10:
+                break
+            assert launcher.poll() is None, f"the launcher exited with {launcher.returncode}"
+            time.sleep(0.1)
+        assert speeds and max(speeds) == pytest.approx(0.4, abs=1e-6), max(speeds or [0.0])
+        expected = {("irrl_sim_robot", "/lab"), ("irrl_safety", "/lab"), ("irrl_env", "/lab")}
+        deadline = time.time() + 15  # the graph (ros_discovery_info) may lag behind the topics
+        while not expected <= (nodes := set(probe.node.get_node_names_and_namespaces())) and time.time() < deadline:
+            time.sleep(0.2)
+        assert expected <= nodes, nodes
+        topic_names = {name for name, _ in probe.node.get_topic_names_and_types()}
+        assert {"/lab/base/cmd_vel", "/lab/odom", "/lab/mcl_pose", "/lab/irrl/cmd_request"} <= topic_names
+        assert "/cmd_vel" not in topic_names and "/lab/cmd_vel" not in topic_names
+        launcher.send_signal(signal.SIGTERM)
+        assert launcher.wait(timeout=20) == 128 + signal.SIGTERM
+        time.sleep(0.3)
+        with probe.lock:
+            assert probe.commands[-1][1:] == (0.0, 0.0, 0.0)
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+            launcher.wait()
+        probe.close()
+
+
+def _ros_wheel_entries() -> tuple[list[str], list[str]]:
+    """Top-level site-packages entries of the ROS 2 wheels, and the other entries (the rest of the environment)."""
+    import importlib.metadata as metadata
+    import site
+
+    site_dir = next(p for p in site.getsitepackages() if os.path.isdir(os.path.join(p, "rclpy")))
+    ros: set[str] = set()
+    for dist in metadata.distributions():
+        name = (dist.metadata["Name"] or "").lower().replace("_", "-")
+        files = list(dist.files or [])
+        installs_beside = any(f.parts[0] == ".." for f in files)  # shared libraries into <prefix>/lib, share/
+        if name.startswith(("ros-", "rosidl-", "rosgraph-")) or installs_beside:
+            ros |= {f.parts[0] for f in files if f.parts[0] not in ("..", "__pycache__")}
+    entries = [e for e in os.listdir(site_dir) if not e.endswith(".pth") and e != "__pycache__"]
+    return [os.path.join(site_dir, e) for e in entries if e in ros], [
+        os.path.join(site_dir, e) for e in entries if e not in ros
+    ]
+
+
+def test_the_package_runs_on_a_system_ros_layout(tmp_path) -> None:
+    """ROS 2 laid out as a distribution installs it (``/opt/ros/<distro>``: ``lib/`` with the shared libraries,
+    ``share/`` with the ament index, ``lib/python3.X/site-packages`` with rclpy and the messages, found through
+    ``PYTHONPATH``/``LD_LIBRARY_PATH``/``AMENT_PREFIX_PATH`` as ``setup.bash`` sets them), and an interpreter that
+    sees no ROS wheel: the safety gate node starts and takes a parameter from the command line."""
+    import rclpy
+
+    rclpy_dir = os.path.dirname(os.path.dirname(rclpy.__file__))
+    if not os.path.isdir(os.path.join(sys.prefix, "share", "ament_index")) or not rclpy_dir.startswith(sys.prefix):
+        pytest.skip(f"rclpy is not from the PyPI wheels ({rclpy.__file__}): this machine's own layout is in use")
+    ros_entries, other_entries = _ros_wheel_entries()
+    prefix = tmp_path / "opt" / "ros" / "jazzy"
+    py = f"python{sys.version_info.major}.{sys.version_info.minor}"
+    ros_site, lib, deps = prefix / "lib" / py / "site-packages", prefix / "lib", tmp_path / "deps"
+    for folder in (ros_site, deps):
+        folder.mkdir(parents=True)
+    for entry in ros_entries:
+        if entry.endswith(".libs"):  # the wheels' vendored libraries: in <prefix>/lib on a distribution
+            for name in os.listdir(entry):
+                if not (lib / name).exists():  # the same vendored library in several wheels
+                    (lib / name).symlink_to(os.path.join(entry, name))
+        else:
+            (ros_site / os.path.basename(entry)).symlink_to(entry)
+    for entry in other_entries:
+        (deps / os.path.basename(entry)).symlink_to(entry)
+    for name in os.listdir(os.path.join(sys.prefix, "lib")):
+        if ".so" in name and not (lib / name).exists():
+            (lib / name).symlink_to(os.path.join(sys.prefix, "lib", name))
+    (prefix / "share").symlink_to(os.path.join(sys.prefix, "share"))
+    project = os.path.dirname(os.path.dirname(HERE))
+    env = {key: value for key, value in os.environ.items() if not key.startswith(("_ROS_WHEELS", "LD_LIBRARY", "PYTHON"))}
+    env.update(
+        PYTHONPATH=os.pathsep.join([project, str(deps), str(ros_site)]),
+        LD_LIBRARY_PATH=str(lib),
+        AMENT_PREFIX_PATH=str(prefix),
+        RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
+    )
+    check = (
+        "import json, sys, rclpy\n"
+        "from sb3_irrl.robot.config import load_config\n"
+        "from sb3_irrl.robot.safety_node import SafetyNode\n"
+        "rclpy.init(args=['x', '--ros-args', '-p', 'safety.max_speed:=0.7'])\n"
+        "node = SafetyNode(load_config(None))\n"
+        "print(json.dumps({'rclpy': rclpy.__file__, 'max_speed': node.config.safety.max_speed,"
+        " 'wheels': [p for p in sys.path if 'site-packages' in p and 'opt/ros' not in p and 'deps' not in p]}))\n"
+        "node.close(); node.destroy_node(); rclpy.shutdown()\n"
+    )
+    # -S: no site-packages of this interpreter (and so none of the wheels' start-up hooks)
+    run = subprocess.run([sys.executable, "-S", "-c", check], env=env, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr[-3000:]
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    assert result["rclpy"].startswith(str(ros_site)), result
+    assert result["max_speed"] == 0.7 and result["wheels"] == [], result
+
+
+def wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def test_online_workflow_resumes_after_a_kill(sim_robot: SimRobot, tmp_path) -> None:
@@ -463,9 +794,28 @@ def test_online_workflow_resumes_after_a_kill(sim_robot: SimRobot, tmp_path) -> 
     assert getattr(checkpoint, "online_learn_episodes", None) == 1 and [r["index"] for r in learn_rows] == ["0"]
     assert checkpoint.num_timesteps == 100 + int(learn_rows[0]["steps"])
 
+    # the resumed run meets bad sensor data while it learns: 1 s of NaN poses, 0.15 s of infinite odometry,
+    # 1 s of NaN detection rows, by turns every 2.5 s; it must finish, its weights finite
     second = run()
-    output, _ = second.communicate(timeout=300)
+    probe = Probe(cfg)
+    bursts = [("pose", 1.0, "nan"), ("odom", 0.15, "inf"), ("detections", 1.0, "nan")]
+    sent = 0
+    try:
+        deadline = time.time() + 300
+        while second.poll() is None and time.time() < deadline:
+            learning = state_path.exists() and json.loads(state_path.read_text())["done"]["learn"] < 3
+            if learning and (out / "episodes.csv").exists():
+                name, seconds, value = bursts[sent % len(bursts)]
+                probe.send_control({"corrupt": {"input": name, "seconds": seconds, "value": value}})
+                sent += 1
+                time.sleep(2.5)
+            else:
+                time.sleep(0.2)
+        output, _ = second.communicate(timeout=60)
+    finally:
+        probe.close()
     assert second.returncode == 0, output[-3000:]
+    assert sent >= 3, f"only {sent} bursts were sent while the run learned"
     rows = read_csv(out / "episodes.csv")
     assert [(r["phase"], r["index"]) for r in rows] == [
         ("before", "0"),
@@ -479,7 +829,11 @@ def test_online_workflow_resumes_after_a_kill(sim_robot: SimRobot, tmp_path) -> 
     assert getattr(final, "online_learn_episodes", None) == 3
     assert final.num_timesteps == 100 + learned_steps  # the learner continued from the checkpoint, not restarted
     pre_params = torch.nn.utils.parameters_to_vector(IRRL.load(pre_path, device="cpu").policy.parameters())
-    assert not torch.equal(torch.nn.utils.parameters_to_vector(final.policy.parameters()), pre_params)
+    final_params = torch.nn.utils.parameters_to_vector(final.policy.parameters())
+    assert not torch.equal(final_params, pre_params)
+    assert bool(torch.isfinite(final_params).all()), "non-finite weights after the bad sensor data"
+    outcomes = [r["outcome"] for r in rows if r["phase"] == "learn" and r["index"] != "0"]
+    assert "aborted" in outcomes, f"no learning episode was aborted by the bad data: {outcomes}"
     table = (out / "table.md").read_text()
     assert "| Before |" in table and "| After |" in table and "Success" in table
     bags = sorted(p.name for p in (out / "bags").iterdir())
@@ -495,14 +849,17 @@ def test_online_workflow_resumes_after_a_kill(sim_robot: SimRobot, tmp_path) -> 
 def learner_main(argv: list[str]) -> int:
     """A learner process: the environment driven forward at constant speed, episode after episode."""
     parser = argparse.ArgumentParser()
-    parser.add_argument("--config-json", required=True)
+    parser.add_argument("--config-json", default=None)
+    parser.add_argument("--config", default=None, help="a configuration file instead of --config-json")
     parser.add_argument("--speed", type=float, default=0.6)
     parser.add_argument("--nan-after", type=float, default=-1.0, help="one NaN action this many seconds after moving")
+    parser.add_argument("--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=None)
     args = parser.parse_args(argv)
     from sb3_irrl.robot.config import config_from_dict
     from sb3_irrl.robot.ros_env import RosCrowdNavEnv
 
-    env = RosCrowdNavEnv(config_from_dict(json.loads(args.config_json)))
+    config = config_from_dict(json.loads(args.config_json)) if args.config_json else load_config(args.config)
+    env = RosCrowdNavEnv(config, ros_args=["--ros-args", *args.ros_args] if args.ros_args is not None else [])
     pid = env._safety_process.pid if env._safety_process is not None else -1
     print(f"SAFETY_PID {pid}", flush=True)
     nan_at = None
@@ -520,7 +877,12 @@ def learner_main(argv: list[str]) -> int:
                     nan_at = math.inf
                 _, _, terminated, truncated, info = env.step(action)
                 if terminated or truncated:
-                    print(f"END {info['outcome']}", flush=True)
+                    counts = {
+                        "rejected": info["rejected_inputs"],
+                        "gate_rejected": info["safety"].get("rejected_inputs", {}),
+                        "aborted": info.get("aborted", ""),
+                    }
+                    print(f"END {info['outcome']} {json.dumps(counts)}", flush=True)
                     break
     finally:
         env.close()

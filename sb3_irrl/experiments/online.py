@@ -68,6 +68,7 @@ class OnlineSettings:
     :param sim_robot: also start the simulated robot
     :param fresh: refuse to resume an existing run
     :param verbose: print a line per episode
+    :param ros_args: ROS arguments of the nodes (``["--ros-args", "-r", "__ns:=/robot1"]``), the simulated robot's too
     """
 
     model: str
@@ -84,6 +85,7 @@ class OnlineSettings:
     sim_robot: bool = False
     fresh: bool = False
     verbose: bool = True
+    ros_args: list[str] = field(default_factory=list)
 
 
 # ---------------------------------------------------------------------------------------------- the run
@@ -104,6 +106,26 @@ class _StopAtEpisodeEnd:
 
         self.log = log
         self.callback = _Callback()
+
+
+def warm_up(wrapped: Any, model: Any) -> None:
+    """A throwaway base action and prediction on a made-up observation (the goal 4 m ahead, one person), so that
+    numba compiles the base controller and torch runs its first forward now: in the first step of a run that time
+    would count against the safety gate's watchdog, which stops the robot and ends the episode.
+
+    :param wrapped: the :class:`~sb3_irrl.wrappers.ResidualActionWrapper` around the robot environment
+    :param model: the model whose ``predict`` the run calls
+    """
+    import numpy as np
+
+    space = wrapped.observation_space
+    obs = {key: np.zeros(sub.shape, dtype=sub.dtype) for key, sub in space.spaces.items()}
+    obs["robot"][:3] = (4.0, 0.0, 0.0)
+    if len(obs["mask"]):
+        obs["mask"][0] = 1.0
+        obs["humans"][0, :2] = (2.0, 0.5)
+    wrapped.base_policy({key: value for key, value in obs.items() if key != "base_action"})
+    model.predict(obs, deterministic=True)
 
 
 def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
@@ -143,10 +165,12 @@ def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], 
         from sb3_irrl.robot.launch import module_command
 
         sim_process = subprocess.Popen(
-            module_command("sb3_irrl.robot.sim_robot", ["--config-json", json.dumps(cfg.to_dict()), "--parent-death"]),
+            module_command(
+                "sb3_irrl.robot.sim_robot", ["--config-json", json.dumps(cfg.to_dict()), "--parent-death", *s.ros_args]
+            ),
             stdin=subprocess.DEVNULL,
         )
-    env = RosCrowdNavEnv(cfg)
+    env = RosCrowdNavEnv(cfg, ros_args=s.ros_args)
     try:
         # the learner: the checkpoint (it knows how many episodes it learned) or the pre-trained model
         source = ckpt_path if os.path.exists(ckpt_path) else s.model
@@ -218,6 +242,7 @@ def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], 
                     log(f"[{phase} {index}] {row['outcome']}: repeated")
                     attempt += 1
 
+        warm_up(wrapped, pretrained)
         evaluate("before", pretrained, s.eval_episodes, 0)
         if learner is pretrained:  # learning starts from a copy: "before" keeps using the pre-trained weights
             learner = load_learner(s.model)
@@ -285,6 +310,13 @@ def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sim-robot", action="store_true", help="also start the simulated robot (no hardware)")
     parser.add_argument("--fresh", action="store_true", help="refuse to resume an existing run in --out")
     parser.add_argument("--quiet", action="store_true")
+    parser.add_argument(
+        "--ros-args",
+        dest="ros_args",
+        nargs=argparse.REMAINDER,
+        default=None,
+        help="ROS arguments of the nodes to the end of the line: -r __ns:=/robot1, -r from:=to, -p name:=value",
+    )
 
 
 def _run_from_args(args: argparse.Namespace) -> int:
@@ -308,6 +340,7 @@ def _run_from_args(args: argparse.Namespace) -> int:
         sim_robot=args.sim_robot,
         fresh=args.fresh,
         verbose=not args.quiet,
+        ros_args=["--ros-args", *args.ros_args] if args.ros_args is not None else [],
     )
     result = run_online(settings)
     if result["table"]:

@@ -14,6 +14,7 @@ frames:
   base: base_link
   laser: laser
   laser_offset: [0.0, 0.0, 0.0]
+  use_tf: true
 safety:
   rate_hz: 20.0
   max_speed: 1.0
@@ -21,12 +22,19 @@ safety:
   max_angular: 1.0
   max_angular_accel: 4.0
   command_timeout: 0.35
+  rearm_hold: 0.5
   input_timeouts: {pose: 0.3, odom: 0.3, detections: 0.4}
   required_inputs: [pose, odom, detections]
+  use_header_stamps: true
   require_subscriber: true
   proximity_stop: 0.0
   spawn_process: true
   stop_repeats: 3
+  arena: null
+  arena_margin: 20.0
+  max_measured_speed: 3.0
+  max_measured_angular: 6.0
+  max_detection_range: 50.0
 episode:
   goal_source: shuttle
   shuttle_points:
@@ -44,6 +52,7 @@ episode:
   abort_on_stale: true
 hybrid: {n_virtual: 2, human_policy: sfm, cooperative: false, randomize_attributes: false, use_detections: true, detection_radius: 0.3,
   track_gate: 1.0, track_timeout: 0.5, velocity_smoothing: 0.5, roi: null, marker_lifetime: 0.5}
+drive: {kinematics: omnidirectional, mode: holonomic, lookahead: 0.3}
 sim_robot:
   physics_hz: 50.0
   odom_hz: 50.0

@@ -6,18 +6,23 @@ way (e.g. in :class:`~sb3_irrl.wrappers.ResidualActionWrapper`). Success, collis
 are the simulator's (:func:`sb3_irrl.robot.episode.judge_step`: the rule and constants of the task,
 :class:`~sb3_irrl.envs.task.CrowdNavTask`).
 
-**Inputs** (receipt times in this process' monotonic clock): ``/mcl_pose`` (map pose), ``/odom`` (body twist),
-``/dr_spaam_detections`` (people; laser frame -> map with the latest pose and ``frames.laser_offset``; tracked for
-velocities), ``/goal_pose`` (``episode.goal_source = "topic"``). **Outputs**: velocity requests to the safety gate
-(:mod:`sb3_irrl.robot.safety`, a separate process by default, which alone publishes ``/cmd_vel``), RViz2 markers.
+**Inputs** (read and checked by :mod:`sb3_irrl.robot.inputs`: frames, plausibility, header stamps; times in this
+process' monotonic clock): ``/mcl_pose`` (map pose), ``/odom`` (body twist), ``/dr_spaam_detections`` (people;
+laser frame -> map through tf2 or the latest pose and ``frames.laser_offset``; tracked for velocities, or a
+tracker's ids and velocities), ``/goal_pose`` (``episode.goal_source = "topic"``). **Outputs**: velocity requests
+to the safety gate (:mod:`sb3_irrl.robot.safety`, a separate process by default, which alone publishes
+``/cmd_vel``), RViz2 markers. The robot's state, the observation and the markers are
+:class:`~sb3_irrl.robot.scene.Scene`'s; the reset's motions :class:`~sb3_irrl.robot.motions.ResetMotions`'.
 
 **Step** (fixed rate, period ``time_step``): the action (body ``[vx, vy]``; NaN/inf -> zero, see
 ``episode.on_invalid_action``; clipped to ``|u| <= v_pref`` as in the simulator) is sent at once, with a yaw-rate
-term holding the heading set at reset; the virtual pedestrians choose their velocities from the state at the
+term holding the heading set at reset (a differential base gets ``(v, omega)`` instead:
+:mod:`sb3_irrl.robot.drive`); the virtual pedestrians choose their velocities from the state at the
 start of the step (the simulator's order) and move for one period; the step returns at the next tick of a fixed
 grid (``time_step`` after the previous one; a late call starts a new grid and is counted in ``info["late"]``),
 with the observation of that moment. Between calls the gate holds the last request for ``safety.command_timeout``
-at most, then stops the robot (a stalled learner).
+at most, then stops the robot (a stalled learner) and stays stopped: the step after a stall ends the episode
+(``outcome = "aborted"``, ``info["aborted"]`` says how long the stall was) and only the next reset moves the robot.
 
 **Reset**: stop; wait until every required input is fresh and the gate reports it would move; with
 ``goal_source = "shuttle"`` the start is the shuttle point nearest the robot and the goal the other one (the
@@ -28,8 +33,10 @@ test case ``k``).
 **info** of a step: the simulator's keys (``is_success``, ``collision``, ``timeout``, ``min_dist``, and
 ``nav_time``/``outcome`` at the end), plus ``executed_action``, ``invalid_action``, ``late``,
 ``control_latency`` (s from the previous observation to this command), ``n_virtual``, ``n_detected``,
-``n_humans_dropped`` (pedestrians beyond ``max_humans``), ``stale_inputs``, ``safety`` (the gate's last status),
-and ``aborted`` when stale inputs ended the episode.
+``n_humans_dropped`` (pedestrians beyond ``max_humans``), ``stale_inputs``, ``rejected_inputs`` (implausible
+messages so far, per input: NaN/inf, a pose outside the arena, see :mod:`sb3_irrl.robot.validation`; they do not
+refresh their input, which then goes stale), ``safety`` (the gate's last status), and ``aborted`` when stale
+inputs or a stall ended the episode.
 """
 
 from __future__ import annotations
@@ -43,6 +50,7 @@ import subprocess
 import threading
 import time
 import weakref
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -50,27 +58,28 @@ import numpy as np
 
 from sb3_irrl.envs.task import CrowdNavTask
 from sb3_irrl.robot.config import RobotConfig, load_config
+from sb3_irrl.robot.drive import base_command
 from sb3_irrl.robot.episode import judge_step
 from sb3_irrl.robot.hybrid import (
-    DetectionTracker,
     ShuttleFrame,
     VirtualCrowd,
-    merge_humans,
-    rotation,
     wrap_angle,
 )
 from sb3_irrl.robot.motions import ResetMotions
 from sb3_irrl.robot.ros_bridge import RosBridge
+from sb3_irrl.robot.scene import Scene
 
 __all__ = ["RosCrowdNavEnv"]
 
 
-class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
+class RosCrowdNavEnv(Scene, ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
     """The robot as a CrowdNav environment over ROS 2 (see the module docstring).
 
     :param config: a :class:`RobotConfig`, a path to a YAML/JSON file, or None for the defaults
     :param ready_timeout: seconds the constructor waits for the safety gate process to start (0 = do not wait)
     :param install_sigterm_handler: turn SIGTERM into ``SystemExit`` (when no handler is set) so ``close()`` runs
+    :param ros_args: ROS arguments of the node (and the gate's process): ``["--ros-args", "-r", "__ns:=/robot1",
+        "-r", "/cmd_vel:=/base/cmd_vel", "-p", "safety.max_speed:=0.5", "--params-file", "params.yaml"]``
     """
 
     metadata = {"render_modes": []}
@@ -80,6 +89,7 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         config: RobotConfig | str | os.PathLike[str] | None = None,
         ready_timeout: float = 30.0,
         install_sigterm_handler: bool = True,
+        ros_args: Sequence[str] = (),
     ) -> None:
         super().__init__()
         cfg = config if isinstance(config, RobotConfig) else load_config(config)
@@ -91,15 +101,16 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.time_step = float(self.task.time_step)
         self.v_pref = float(self.task.robot_v_pref)
         self.max_humans = self.task.padding
-        self.crowd = VirtualCrowd(
-            cfg.hybrid.n_virtual, cfg.hybrid.human_policy, cfg.hybrid.cooperative, cfg.hybrid.randomize_attributes, self.task
-        )
-        h = cfg.hybrid
-        self.tracker = DetectionTracker(h.track_gate, h.track_timeout, h.velocity_smoothing)
         self._closed = False
-        self.bridge = RosBridge(cfg, self.tracker)
+        self.bridge = RosBridge(cfg, ros_args)
+        #: the settings with the node's ROS parameters applied
+        self.config = self.bridge.config
+        self.tracker = self.bridge.tracker
         try:
-            if cfg.safety.spawn_process:
+            h = self.config.hybrid
+            self.crowd = VirtualCrowd(h.n_virtual, h.human_policy, h.cooperative, h.randomize_attributes, self.task)
+            self._warm_up()
+            if self.config.safety.spawn_process and not self.config.safety.external:
                 self.bridge.start_safety_process(ready_timeout)
         except BaseException:
             self.close()
@@ -126,6 +137,7 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._prev_rel: dict[Any, np.ndarray] = {}
         self.episode_count = 0
         self.invalid_actions = 0
+        self.stalls = 0
         self.late_steps = 0
         self.latencies: list[float] = []
         self.tick_errors: list[float] = []
@@ -146,9 +158,10 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         return self.bridge.callback_errors
 
     def _send(self, vx: float, vy: float, wz: float = 0.0) -> None:
-        """A velocity request to the gate (body frame)."""
+        """A velocity request to the gate (body frame), converted for the base (``drive.mode``)."""
         if not self._closed:
-            self.bridge.send(vx, vy, wz)
+            d = self.config.drive
+            self.bridge.send(*base_command(vx, vy, wz, d.mode, d.lookahead, self.config.safety.max_angular))
 
     def stop(self) -> None:
         """Request zero velocity now."""
@@ -159,66 +172,6 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     def _check_safety_process(self) -> None:
         self.bridge.check_safety_process()
-
-    # ------------------------------------------------------------------ state
-    def _stale(self, snap: dict[str, Any]) -> list[str]:
-        s = self.config.safety
-        return [name for name in s.required_inputs if snap["ages"][name] > s.input_timeouts[name]]
-
-    def _update_robot(self, snap: dict[str, Any]) -> None:
-        if snap["pose"] is not None:
-            x, y, yaw = snap["pose"]
-            self._robot_pos = np.array([x, y])
-            self._robot_yaw = yaw
-        if self.config.episode.velocity_source == "odom":
-            vx, vy, _ = snap["twist"]
-            self._robot_vel = rotation(self._robot_yaw) @ np.array([vx, vy])
-        else:
-            self._robot_vel = rotation(self._robot_yaw) @ self._executed
-
-    def _pedestrians(self, snap: dict[str, Any]) -> tuple[list[Any], np.ndarray, np.ndarray, np.ndarray]:
-        """Keys, map positions, velocities and radii of every pedestrian (virtual, then detected)."""
-        keys: list[Any] = [("v", i) for i in range(self.crowd.count)]
-        positions = [self.crowd.positions]
-        velocities = [self.crowd.velocities]
-        radii = [self.crowd.radii]
-        if self.config.hybrid.use_detections:
-            keys += [("d", i) for i in snap["track_ids"]]
-            positions.append(snap["track_positions"])
-            velocities.append(snap["track_velocities"])
-            radii.append(np.full(len(snap["track_ids"]), self.config.hybrid.detection_radius))
-        return keys, np.concatenate(positions).reshape(-1, 2), np.concatenate(velocities).reshape(-1, 2), np.concatenate(radii)
-
-    def _observation(self, snap: dict[str, Any]) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        keys, positions, velocities, _ = self._pedestrians(snap)
-        humans, mask, kept = merge_humans(
-            self._robot_pos, self._robot_yaw, self._robot_vel, positions, velocities, self.max_humans
-        )
-        to_body = rotation(self._robot_yaw)
-        gx, gy = (self.goal - self._robot_pos) @ to_body
-        if self.config.episode.velocity_source == "odom":
-            vx, vy = snap["twist"][0], snap["twist"][1]
-        else:
-            vx, vy = float(self._executed[0]), float(self._executed[1])
-        robot = np.array([gx, gy, math.atan2(gy, gx), vx, vy], dtype=np.float32)
-        n_virtual = self.crowd.count
-        info = {
-            "n_virtual": n_virtual,
-            "n_detected": len(keys) - n_virtual,
-            "n_humans_dropped": max(len(keys) - len(kept), 0),
-        }
-        return {"robot": robot, "humans": humans, "mask": mask}, info
-
-    def _publish_markers(self, snap: dict[str, Any]) -> None:
-        robot = (float(self._robot_pos[0]), float(self._robot_pos[1]), self._robot_yaw) if snap["pose"] is not None else None
-        self.bridge.publish_markers(
-            robot,
-            self.task.robot_radius,
-            self.crowd.positions,
-            self.crowd.radii.tolist(),
-            snap["track_positions"] if self.config.hybrid.use_detections else np.zeros((0, 2)),
-            (float(self.goal[0]), float(self.goal[1])),
-        )
 
     # ------------------------------------------------------------------ reset
     def reset(
@@ -238,8 +191,10 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         if unknown:
             raise ValueError(f"unknown reset options {sorted(unknown)}; known: case, goal")
         ep = self.config.episode
+        self.bridge.clear_stall()
         self.stop()
         self.crowd.clear()  # the last episode's virtual pedestrians leave the scene
+        self.bridge.reset_tracks()  # and the tracked people's history (a NaN velocity must never outlive it)
         deadline = time.monotonic() + ep.reset_timeout
         snap = self.wait_ready()
         self._update_robot(snap)
@@ -289,14 +244,11 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         obs, info = self._observation(snap)
         self._remember_relative(snap)
         self._publish_markers(snap)
+        self.stop()  # a fresh request: the learner's own time until the first step is all the watchdog counts
         self._tick = self._obs_time = now
         self.episode_count += 1
         info.update({"start": start.tolist(), "goal": goal.tolist(), "episode": self.episode_count})
         return obs, info
-
-    def _remember_relative(self, snap: dict[str, Any]) -> None:
-        keys, positions, _, _ = self._pedestrians(snap)
-        self._prev_rel = {k: p - self._robot_pos for k, p in zip(keys, positions)}
 
     # ------------------------------------------------------------------ step
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
@@ -324,7 +276,7 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
             vx, vy = vx * self.v_pref / speed, vy * self.v_pref / speed
         wz = 0.0
         gain = self.config.episode.heading_hold_gain
-        if gain > 0:
+        if gain > 0 and self.config.drive.mode == "holonomic":  # a differential base turns to steer instead
             max_w = self.config.safety.max_angular
             wz = float(np.clip(gain * wrap_angle(self._yaw_ref - self._robot_yaw), -max_w, max_w))
         # the virtual pedestrians choose from the state at the start of the step, as in the simulator
@@ -333,7 +285,12 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         self._send(vx, vy, wz)
         latency = called - self._obs_time
         self.latencies.append(latency)
-        self._executed = np.array([vx, vy])
+        d = self.config.drive
+        if d.mode == "differential":  # what the base executes: the look-ahead point's velocity, (v, b * omega)
+            v, _, omega = base_command(vx, vy, 0.0, d.mode, d.lookahead, self.config.safety.max_angular)
+            self._executed = np.array([v, d.lookahead * omega])
+        else:
+            self._executed = np.array([vx, vy])
 
         deadline = self._tick + self.time_step
         late = called >= deadline
@@ -366,7 +323,15 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
         terminated, truncated, self.outcome = judgement.terminated, judgement.truncated, judgement.outcome
         reward = judgement.reward
         aborted = None
-        if stale and self.config.episode.abort_on_stale and self.outcome is None:
+        # a stall that ended in the wait above sent nothing since: ask the clock too
+        if self.bridge.check_stall(time.monotonic()) is not None and self.outcome is None:
+            # the learner stalled (between steps or within this one): the gate stopped the robot, which must not
+            # drive on mid-episode; the episode ends here and the next reset starts afresh
+            self.stalls += 1
+            timeout = self.config.safety.command_timeout
+            truncated, self.outcome = True, "aborted"
+            aborted = f"stalled: {self.bridge.stall:.2f} s without a request (watchdog {timeout} s)"
+        elif stale and self.config.episode.abort_on_stale and self.outcome is None:
             truncated, self.outcome, aborted = True, "aborted", "stale inputs: " + ", ".join(stale)
         if self.outcome is not None:
             self.stop()
@@ -385,6 +350,7 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
                 "late": late,
                 "control_latency": latency,
                 "stale_inputs": stale,
+                "rejected_inputs": snap["rejected"],
                 "safety": snap["safety"],
                 "robot_start": robot_start,
             }
@@ -414,23 +380,6 @@ class RosCrowdNavEnv(ResetMotions, gym.Env[dict[str, np.ndarray], np.ndarray]):
     def __del__(self) -> None:
         with contextlib.suppress(Exception):
             self.close()
-
-    # ------------------------------------------------------------------ statistics
-    def latency_stats(self) -> dict[str, float]:
-        """p50/p99/max of the control latency (previous observation -> command), late steps, and the p99 of
-        the tick error (how late the step's observation came after its deadline), seconds."""
-        if not self.latencies:
-            return {"n": 0}
-        values = np.asarray(self.latencies)
-        ticks = np.asarray(self.tick_errors) if self.tick_errors else np.zeros(1)
-        return {
-            "n": len(values),
-            "p50": float(np.percentile(values, 50)),
-            "p99": float(np.percentile(values, 99)),
-            "max": float(values.max()),
-            "late_steps": int(self.late_steps),
-            "tick_error_p99": float(np.percentile(ticks, 99)),
-        }
 
 
 def _sigterm_to_exit(signum: int, _frame: Any) -> None:

@@ -11,8 +11,10 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from sb3_irrl.envs.task import DEFAULT_HUMAN_POLICY, HumanPolicy
+from sb3_irrl.robot.drive import MODE_FOR_KINEMATICS, DriveMode, Kinematics
 
 __all__ = [
+    "DriveConfig",
     "EpisodeConfig",
     "FramesConfig",
     "HybridConfig",
@@ -56,7 +58,9 @@ class TopicsConfig:
     odom: TopicConfig = field(default_factory=lambda: TopicConfig("/odom", "Odometry", "best_effort"))
     #: localization (emcl2), PoseWithCovarianceStamped in the map frame
     pose: TopicConfig = field(default_factory=lambda: TopicConfig("/mcl_pose", "PoseWithCovarianceStamped", "best_effort"))
-    #: people detections (DR-SPAAM), PoseArray in the laser frame (or the map frame)
+    #: people detections (DR-SPAAM), PoseArray in the laser frame (or the map frame), positions only; or a tracker's
+    #: people as ``PointCloud2`` with fields x, y and, where it gives them, vx, vy (ground velocity along the
+    #: frame's axes) and id
     detections: TopicConfig = field(default_factory=lambda: TopicConfig("/dr_spaam_detections", "PoseArray", "best_effort"))
     #: RViz2 "2D Goal Pose", used when ``episode.goal_source == "topic"``
     goal: TopicConfig = field(default_factory=lambda: TopicConfig("/goal_pose", "PoseStamped", "reliable"))
@@ -78,7 +82,9 @@ class FramesConfig:
     :param laser: frame of the detections published by the simulated robot
     :param laser_offset: ``[x, y, yaw]`` of the laser frame in the base frame: detections whose
         ``frame_id`` is not the map frame are taken to be in the laser frame and moved to the map frame with
-        this offset and the latest pose (no tf: the tf2 wheels are not on PyPI, and the offset is fixed)
+        this offset and the latest pose when tf2 is not used
+    :param use_tf: look the laser-to-map transform up with tf2 at each detection frame's stamp when tf2 is
+        importable (on a ROS 2 robot; there are no tf2 wheels on PyPI); ``laser_offset`` is the fallback
     """
 
     map: str = "map"
@@ -86,6 +92,7 @@ class FramesConfig:
     base: str = "base_link"
     laser: str = "laser"
     laser_offset: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    use_tf: bool = True
 
 
 @dataclass
@@ -99,14 +106,27 @@ class SafetyConfig:
     :param max_angular: limit of ``|angular.z|``, rad/s
     :param max_angular_accel: limit of the angular acceleration, rad/s^2
     :param command_timeout: watchdog: zero velocity when no request arrived for this long, s
+    :param rearm_hold: after the watchdog fired, the gate stays at zero until zero has been requested for this
+        long (the next reset), s
     :param input_timeouts: per input (``pose``, ``odom``, ``detections``), zero velocity when its last message
         was *received* longer ago than this, s
     :param required_inputs: inputs that must be fresh for any motion
+    :param use_header_stamps: a message whose header stamp is older than its receipt counts from its stamp
+        (a message delayed in transit goes stale as it should; needs the publisher's clock in step with this
+        machine's, e.g. chrony); stamps in the future and unset stamps count from the receipt
     :param require_subscriber: no motion until ``/cmd_vel`` has a subscriber
     :param proximity_stop: zero velocity while a detected person is closer than this to the laser, m (0 = off)
     :param spawn_process: the environment starts the gate as its own process (survives a killed learner and
         zeroes the robot); False runs it in the learner's process
+    :param external: the gate runs as a node of its own, started by someone else (a launch file,
+        :mod:`sb3_irrl.robot.launch`): the environment only sends it requests (``spawn_process`` is then ignored)
     :param stop_repeats: zero commands published on shutdown (signals, close, exceptions)
+    :param arena: ``[xmin, xmax, ymin, ymax]`` of the map region a plausible pose lies in, m (None = the shuttle
+        points grown by ``arena_margin``); a pose outside is rejected like a NaN one (:mod:`sb3_irrl.robot.validation`)
+    :param arena_margin: margin around the shuttle points when ``arena`` is None, m
+    :param max_measured_speed: odometry with a larger planar speed is rejected, m/s
+    :param max_measured_angular: odometry with a larger ``|yaw rate|`` is rejected, rad/s
+    :param max_detection_range: a detection frame with a person farther from the laser is rejected, m
     """
 
     rate_hz: float = 20.0
@@ -115,12 +135,20 @@ class SafetyConfig:
     max_angular: float = 1.0
     max_angular_accel: float = 4.0
     command_timeout: float = 0.35
+    rearm_hold: float = 0.5
     input_timeouts: dict[str, float] = field(default_factory=lambda: {"pose": 0.3, "odom": 0.3, "detections": 0.4})
     required_inputs: list[str] = field(default_factory=lambda: ["pose", "odom", "detections"])
+    use_header_stamps: bool = True
     require_subscriber: bool = True
     proximity_stop: float = 0.0
     spawn_process: bool = True
+    external: bool = False
     stop_repeats: int = 3
+    arena: list[float] | None = None
+    arena_margin: float = 20.0
+    max_measured_speed: float = 3.0
+    max_measured_angular: float = 6.0
+    max_detection_range: float = 50.0
 
 
 @dataclass
@@ -194,6 +222,22 @@ class HybridConfig:
 
 
 @dataclass
+class DriveConfig:
+    """How the policy's holonomic command reaches the base (:mod:`sb3_irrl.robot.drive`).
+
+    :param kinematics: what the robot's base is: ``"omnidirectional"`` (Mecanum, omni wheels: the paper's
+        robot) or ``"differential"`` (a unicycle: it cannot move sideways). The simulated robot is built so.
+    :param mode: ``"holonomic"`` (``vx, vy`` sent as they are) or ``"differential"`` (``(v, omega)`` of a point
+        ``lookahead`` ahead of the wheel axle); must suit ``kinematics``: a differential base would drop ``vy``
+    :param lookahead: ``b`` of the differential mode, m
+    """
+
+    kinematics: Kinematics = "omnidirectional"
+    mode: DriveMode = "holonomic"
+    lookahead: float = 0.3
+
+
+@dataclass
 class SimRobotConfig:
     """The simulated robot (:mod:`sb3_irrl.robot.sim_robot`).
 
@@ -212,7 +256,10 @@ class SimRobotConfig:
     :param detection_range: people farther than this from the laser are not detected, m
     :param seed: seed of the crowd and the noise
     :param control_topic: std_msgs/String JSON commands for tests and demos: ``{"mute": ["pose"]}`` stops
-        publishing those inputs, ``{"unmute": [...]}`` resumes, ``{"set_pose": [x, y, yaw]}`` moves the robot
+        publishing those inputs, ``{"unmute": [...]}`` resumes, ``{"set_pose": [x, y, yaw]}`` moves the robot,
+        ``{"corrupt": {"input": "pose", "seconds": 0.15, "value": "nan"}}`` publishes bad values on an input
+        (``"nan"``, ``"inf"`` or ``"far"``: far outside the arena) for that long, at least one message;
+        ``{"stamp_offset": {"pose": -1.0}}`` stamps that input's messages 1 s in the past
     """
 
     physics_hz: float = 50.0
@@ -241,6 +288,7 @@ class RobotConfig:
     :param safety: the safety gate
     :param episode: episodes in physical space
     :param hybrid: virtual pedestrians and detections
+    :param drive: the base's kinematics and how commands are converted for it
     :param sim_robot: the simulated robot
     :param sim_env: :class:`~sb3_irrl.envs.CrowdNavEnv` keyword arguments fixing the spaces, the time step and
         limit, radii, ``v_pref`` and the reward (those of the model's training environment)
@@ -252,6 +300,7 @@ class RobotConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     hybrid: HybridConfig = field(default_factory=HybridConfig)
+    drive: DriveConfig = field(default_factory=DriveConfig)
     sim_robot: SimRobotConfig = field(default_factory=SimRobotConfig)
     sim_env: dict[str, Any] = field(default_factory=dict)
     node_name: str = "irrl"
@@ -264,10 +313,15 @@ class RobotConfig:
                 raise ValueError(f"topics.{name}.name must be a ROS topic name, got {topic.name!r}")
             if topic.depth < 1:
                 raise ValueError(f"topics.{name}.depth must be >= 1, got {topic.depth}")
+        if self.topics.detections.type not in ("PoseArray", "PointCloud2"):
+            raise ValueError(
+                f"topics.detections.type must be 'PoseArray' or 'PointCloud2', got {self.topics.detections.type!r}"
+            )
         if self.topics.cmd_vel.type not in ("Twist", "TwistStamped"):
             raise ValueError(f"topics.cmd_vel.type must be 'Twist' or 'TwistStamped', got {self.topics.cmd_vel.type!r}")
         s = self.safety
-        for key in ("rate_hz", "max_speed", "max_accel", "max_angular", "max_angular_accel", "command_timeout"):
+        keys = ("rate_hz", "max_speed", "max_accel", "max_angular", "max_angular_accel", "command_timeout", "rearm_hold")
+        for key in keys:
             value = getattr(s, key)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"safety.{key} must be a positive finite number, got {value!r}")
@@ -284,6 +338,15 @@ class RobotConfig:
                 raise ValueError(f"safety.required_inputs names {key!r}, which has no safety.input_timeouts entry")
         if s.proximity_stop < 0:
             raise ValueError(f"safety.proximity_stop must be >= 0, got {s.proximity_stop}")
+        for key in ("arena_margin", "max_measured_speed", "max_measured_angular", "max_detection_range"):
+            value = getattr(s, key)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"safety.{key} must be a positive finite number, got {value!r}")
+        arena = s.arena
+        if arena is not None and (
+            len(arena) != 4 or not all(math.isfinite(v) for v in arena) or arena[0] >= arena[1] or arena[2] >= arena[3]
+        ):
+            raise ValueError(f"safety.arena must be [xmin, xmax, ymin, ymax] with finite min < max, got {s.arena!r}")
         e = self.episode
         points = e.shuttle_points
         if len(points) != 2 or any(len(p) != 2 for p in points) or not all(math.isfinite(v) for p in points for v in p):
@@ -304,6 +367,15 @@ class RobotConfig:
             raise ValueError(f"hybrid.roi must be [xmin, xmax, ymin, ymax] with min < max, got {h.roi!r}")
         if len(self.frames.laser_offset) != 3:
             raise ValueError(f"frames.laser_offset must be [x, y, yaw], got {self.frames.laser_offset!r}")
+        d = self.drive
+        if MODE_FOR_KINEMATICS[d.kinematics] != d.mode:
+            raise ValueError(
+                f"drive.mode {d.mode!r} does not suit the robot's declared drive.kinematics {d.kinematics!r}: "
+                f"set drive.mode to {MODE_FOR_KINEMATICS[d.kinematics]!r}"
+                + (" (a differential base cannot execute the sideways velocity vy)" if d.kinematics == "differential" else "")
+            )
+        if not (math.isfinite(d.lookahead) and d.lookahead > 0):
+            raise ValueError(f"drive.lookahead must be a positive finite distance in m, got {d.lookahead!r}")
         r = self.sim_robot
         for key in ("physics_hz", "odom_hz", "pose_hz", "detections_hz", "max_accel", "max_angular_accel"):
             if not getattr(r, key) > 0:

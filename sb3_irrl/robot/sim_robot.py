@@ -1,6 +1,7 @@
 """A simulated robot: a ROS 2 node that plays the robot side over the same topics as the real stack.
 
-* subscribes ``/cmd_vel`` (Twist or TwistStamped, as configured) and integrates a holonomic (Mecanum) base:
+* subscribes ``/cmd_vel`` (Twist or TwistStamped, as configured) and integrates a holonomic (Mecanum) base, or a
+  differential one (``drive.kinematics``: the sideways command is dropped):
   body-frame ``vx, vy, wz`` approach the command under the base's acceleration limits at ``physics_hz``;
   an optional own command timeout (``sim_robot.cmd_timeout``, off by default so tests see what the gate does);
 * publishes ``/odom`` (nav_msgs/Odometry, odom frame = map frame at start, twist in the body frame),
@@ -16,22 +17,20 @@ command as ``wall_time vx vy wz``, for latency measurements).
 
 from __future__ import annotations
 
-import contextlib
-import json
 import math
 import sys
-import threading
-import time
 from collections.abc import Sequence
-from typing import Any, TextIO
+from typing import Any
 
 import numpy as np
 
-from sb3_irrl.envs.task import CrowdNavTask
-from sb3_irrl.robot.config import RobotConfig
-from sb3_irrl.robot.hybrid import ShuttleFrame, VirtualCrowd, rotation
+from sb3_irrl.robot.hybrid import rotation
 
-__all__ = ["MecanumBase", "SimRobotNode", "main"]
+__all__ = ["TRACK_ID_BASE", "DifferentialBase", "MecanumBase", "main"]
+
+
+#: ids of the simulated tracker's people (index + this), apart from the ids the environment's own tracker counts
+TRACK_ID_BASE = 100
 
 
 class MecanumBase:
@@ -75,201 +74,29 @@ class MecanumBase:
         return rotation(self.yaw) @ np.array([self.vx, self.vy])
 
 
-class SimRobotNode:
-    """The robot side as an rclpy node (see the module docstring).
+class DifferentialBase(MecanumBase):
+    """A differential-drive (unicycle) base: as :class:`MecanumBase`, but the sideways command is dropped, as the
+    wheels cannot execute it."""
 
-    :param config: the robot configuration
-    :param command_log: open text file receiving ``wall_time vx vy wz`` per received command
-    """
-
-    def __init__(self, config: RobotConfig, command_log: TextIO | None = None) -> None:
-        import rclpy
-        from geometry_msgs.msg import PoseArray, PoseWithCovarianceStamped
-        from nav_msgs.msg import Odometry
-
-        from sb3_irrl.robot import ros_io
-
-        self.config = config
-        sim = config.sim_robot
-        self.node = rclpy.create_node(f"{config.node_name}_sim_robot")
-        self.base = MecanumBase(sim.start[0], sim.start[1], sim.start[2], sim.max_accel, sim.max_angular_accel)
-        self._lock = threading.Lock()
-        self.command = (0.0, 0.0, 0.0)
-        self.command_time = -math.inf
-        self.commands_received = 0
-        self._command_log = command_log
-        self._rng = np.random.default_rng(sim.seed)
-        topics = config.topics
-        self.node.create_subscription(
-            ros_io.command_message_type(config), topics.cmd_vel.name, self._on_command, ros_io.qos(topics.cmd_vel)
-        )
-        self._odom_pub = self.node.create_publisher(Odometry, topics.odom.name, ros_io.qos(topics.odom))
-        self._pose_pub = self.node.create_publisher(PoseWithCovarianceStamped, topics.pose.name, ros_io.qos(topics.pose))
-        self._det_pub = self.node.create_publisher(PoseArray, topics.detections.name, ros_io.qos(topics.detections))
-        self._Odometry, self._Pose, self._PoseArray = Odometry, PoseWithCovarianceStamped, PoseArray
-        from std_msgs.msg import String
-
-        self.muted: set[str] = set()
-        self.node.create_subscription(String, sim.control_topic, self._on_control, 10)
-        self._ros_io = ros_io
-
-        # the "physical" crowd: the simulator's pedestrians, crossing the shuttle circle forever
-        start, goal = config.episode.shuttle_points
-        self.frame = ShuttleFrame((start[0], start[1]), (goal[0], goal[1]))
-        self.crowd = VirtualCrowd(
-            sim.n_humans, sim.human_policy, sim.cooperative, False, CrowdNavTask.from_kwargs(config.sim_env)
-        )
-        self.crowd.reset(self.frame, seed=sim.seed)
-        self._crowd_time = time.monotonic()
-
-        self._last_physics = time.monotonic()
-        self.node.create_timer(1.0 / sim.physics_hz, self._physics)
-        self.node.create_timer(1.0 / sim.odom_hz, self._publish_odom)
-        self.node.create_timer(1.0 / sim.pose_hz, self._publish_pose)
-        self.node.create_timer(1.0 / sim.detections_hz, self._publish_detections)
-        if sim.n_humans:
-            self.node.create_timer(self.crowd.time_step, self._crowd_step)
-
-    # ------------------------------------------------------------------ robot
-    def _on_command(self, msg: Any) -> None:
-        vx, vy, wz = self._ros_io.read_twist(msg)
-        if not all(math.isfinite(v) for v in (vx, vy, wz)):
-            vx = vy = wz = 0.0  # a base driver would reject it; never integrate NaN
-        with self._lock:
-            self.command = (vx, vy, wz)
-            self.command_time = time.monotonic()
-            self.commands_received += 1
-        if self._command_log is not None:
-            self._command_log.write(f"{time.time():.6f} {vx:.6f} {vy:.6f} {wz:.6f}\n")
-            self._command_log.flush()
-
-    def _on_control(self, msg: Any) -> None:
-        try:
-            command = json.loads(msg.data)
-        except ValueError:
-            self.node.get_logger().warning(f"ignored control message (not JSON): {msg.data!r}")
-            return
-        with self._lock:
-            self.muted |= set(command.get("mute", []))
-            self.muted -= set(command.get("unmute", []))
-            if "set_pose" in command:
-                x, y, yaw = (float(v) for v in command["set_pose"])
-                self.base.x, self.base.y, self.base.yaw = x, y, yaw
-                self.base.vx = self.base.vy = self.base.wz = 0.0
-
-    def _physics(self) -> None:
-        now = time.monotonic()
-        dt = min(now - self._last_physics, 0.2)
-        self._last_physics = now
-        with self._lock:
-            command = self.command
-            timeout = self.config.sim_robot.cmd_timeout
-            if timeout > 0 and now - self.command_time > timeout:
-                command = (0.0, 0.0, 0.0)
-            self.base.step(command, dt)
-
-    def _publish_odom(self) -> None:
-        if "odom" in self.muted:
-            return
-        msg = self._Odometry()
-        msg.header.stamp = self.node.get_clock().now().to_msg()
-        msg.header.frame_id = self.config.frames.odom
-        msg.child_frame_id = self.config.frames.base
-        with self._lock:
-            b = self.base
-            self._ros_io.fill_pose(msg.pose.pose, b.x, b.y, b.yaw)
-            msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.angular.z = b.vx, b.vy, b.wz
-        self._odom_pub.publish(msg)
-
-    def _publish_pose(self) -> None:
-        if "pose" in self.muted:
-            return
-        msg = self._Pose()
-        msg.header.stamp = self.node.get_clock().now().to_msg()
-        msg.header.frame_id = self.config.frames.map
-        with self._lock:
-            self._ros_io.fill_pose(msg.pose.pose, self.base.x, self.base.y, self.base.yaw)
-        covariance = [0.0] * 36
-        covariance[0] = covariance[7] = 0.01**2
-        covariance[35] = 0.01**2
-        msg.pose.covariance = covariance
-        self._pose_pub.publish(msg)
-
-    # ------------------------------------------------------------------ crowd
-    def _crowd_step(self) -> None:
-        with self._lock:
-            position = np.array([self.base.x, self.base.y])
-            velocity = self.base.map_velocity
-        crowd = self.crowd
-        # turn around at the goal: the new goal is the point opposite on the circle
-        if crowd.n_humans:
-            to_goal = np.hypot(*(crowd.goals - crowd.positions).T)
-            center = self.frame.center
-            for i in np.flatnonzero(to_goal < 0.5):
-                crowd.goals[i] = 2.0 * center - crowd.goals[i]
-        crowd.choose_velocities(position, velocity)
-        crowd.advance()
-        self._crowd_time = time.monotonic()
-
-    def human_positions(self) -> np.ndarray:
-        """The pedestrians' map positions now (linear interpolation within the crowd's time step)."""
-        if self.crowd.n_humans == 0:
-            return np.zeros((0, 2))
-        elapsed = min(time.monotonic() - self._crowd_time, self.crowd.time_step)
-        return self.crowd.previous_positions + self.crowd.velocities * elapsed
-
-    def _publish_detections(self) -> None:
-        if "detections" in self.muted:
-            return
-        cfg = self.config
-        msg = self._PoseArray()
-        msg.header.stamp = self.node.get_clock().now().to_msg()
-        msg.header.frame_id = cfg.frames.laser
-        people = self.human_positions()
-        if len(people):
-            with self._lock:
-                x, y, yaw = self.base.x, self.base.y, self.base.yaw
-            ox, oy, oyaw = cfg.frames.laser_offset
-            in_base = (people - np.array([x, y])) @ rotation(yaw)
-            in_laser = (in_base - np.array([ox, oy])) @ rotation(oyaw)
-            if cfg.sim_robot.detection_noise > 0:
-                in_laser = in_laser + self._rng.normal(0.0, cfg.sim_robot.detection_noise, in_laser.shape)
-            for px, py in in_laser.tolist():
-                if math.hypot(px, py) <= cfg.sim_robot.detection_range:
-                    pose = self._geometry_pose()
-                    self._ros_io.fill_pose(pose, px, py, 0.0)
-                    msg.poses.append(pose)
-        self._det_pub.publish(msg)
-
-    @staticmethod
-    def _geometry_pose() -> Any:
-        from geometry_msgs.msg import Pose
-
-        return Pose()
-
-    def close(self, reason: str = "closed") -> None:
-        """Release the node (once; ``reason`` is only for the caller's log)."""
-        if not getattr(self, "_node_released", False):
-            self._node_released = True
-            self.node.destroy_node()
-
-    def state(self) -> dict[str, Any]:
-        """Robot state and the last command (for tests and logs)."""
-        with self._lock:
-            b = self.base
-            return {"x": b.x, "y": b.y, "yaw": b.yaw, "vx": b.vx, "vy": b.vy, "wz": b.wz, "command": list(self.command)}
+    def step(self, command: tuple[float, float, float], dt: float) -> None:
+        """Advance ``dt`` seconds toward ``command`` = body ``(vx, ignored vy, wz)``."""
+        super().step((command[0], 0.0, command[2]), dt)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the simulated robot until SIGINT/SIGTERM (``python -m sb3_irrl.robot.sim_robot``)."""
-    from sb3_irrl.robot.node_process import node_parser, run_node
+def __getattr__(name: str) -> Any:
+    if name == "SimRobotNode":  # the ROS node needs rclpy; the bases above do not
+        from sb3_irrl.robot.sim_robot_node import SimRobotNode
 
-    parser = node_parser("sb3_irrl simulated robot (Mecanum base, emcl-style pose, DR-SPAAM-style detections)")
-    parser.add_argument("--command-log", default=None, help="append every received command as 'wall_time vx vy wz'")
-    args = parser.parse_args(argv)
-    with contextlib.ExitStack() as stack:
-        log = stack.enter_context(open(args.command_log, "a", encoding="utf-8")) if args.command_log else None
-        return run_node(args, lambda config: SimRobotNode(config, command_log=log), "sim robot ready")
+        return SimRobotNode
+    raise AttributeError(f"module 'sb3_irrl.robot.sim_robot' has no attribute {name!r}")
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the simulated robot until SIGINT/SIGTERM (``python -m sb3_irrl.robot.sim_robot [--config FILE]
+    [--command-log FILE] [--ros-args ...]``); see :func:`sb3_irrl.robot.sim_robot_node.main`."""
+    from sb3_irrl.robot.sim_robot_node import main as node_main
+
+    return node_main(args)
 
 
 if __name__ == "__main__":
