@@ -10,13 +10,16 @@ sbx does): add the algorithms to ``rl_zoo3.ALGOS``, then hand over to ``rl_zoo3.
     sb3-irrl-zoo plot_train --algo irrl --env sb3_irrl/CircleCrossingSFM-v0 -f logs/
     python -m sb3_irrl.zoo all_plots --algo irrl sac1 --env sb3_irrl/CircleCrossingSFM-v0 -f logs/
 
-Two conveniences, both skipped when the user says otherwise:
+Conveniences, each skipped when the user says otherwise:
 
 * ``train`` without ``-conf/--conf-file`` reads the packaged config of the algorithm
   (:func:`config_path`), for ``irrl``, ``sac1``, ``td3_1``, ``stream_ac`` always, for ``sac``, ``td3``, ``ppo``
   only when the environment has an entry there (``--algo sac --env Pendulum-v1`` keeps rl-zoo3's own file);
 * ``enjoy`` on a sb3_irrl environment gets ``--no-render``: the simulator renders ``rgb_array`` only; rl-zoo3
   would ask for ``render_mode="human"`` (gymnasium's ``HumanRendering`` window, which needs pygame);
+* ``train -optimize`` works for ``irrl``, ``sac1``, ``td3_1``, ``stream_ac``: their Optuna samplers
+  (:mod:`sb3_irrl.hyperparams_opt`) are added to rl-zoo3's, and ``train`` runs
+  :class:`~sb3_irrl.hyperparams_opt.TuningExperimentManager`, which also searches the residual bound;
 * ``plot_train`` / ``all_plots`` match ``--env`` against the log folder names, which rl-zoo3 spells
   ``sb3_irrl-CircleCrossingSFM-v0_1``: a registered ``sb3_irrl/...`` id is rewritten to that spelling, so the
   same ``--env`` works for every script.
@@ -67,10 +70,17 @@ ZOO_SCRIPTS = ("train", "enjoy", "plot_train", "plot_from_file", "all_plots")
 
 
 def register_algos() -> None:
-    """Add :data:`ZOO_ALGOS` to ``rl_zoo3.ALGOS`` (the dict every rl-zoo3 script reads ``--algo`` from)."""
+    """
+    Add :data:`ZOO_ALGOS` to ``rl_zoo3.ALGOS`` (the dict every rl-zoo3 script reads ``--algo`` from), and the
+    hyperparameter samplers of ``irrl``, ``sac1``, ``td3_1``, ``stream_ac`` to rl-zoo3's sampler and converter tables
+    (:mod:`sb3_irrl.hyperparams_opt`, what ``train -optimize`` and ``--trial-id`` read).
+    """
     import rl_zoo3
 
+    from sb3_irrl.hyperparams_opt import register_samplers
+
     rl_zoo3.ALGOS.update(ZOO_ALGOS)
+    register_samplers()
 
 
 def _option_value(args: Sequence[str], names: Sequence[str]) -> str | None:
@@ -128,13 +138,20 @@ def main(argv: Sequence[str] | None = None) -> None:
         import rl_zoo3.cli
     except ImportError as error:
         raise SystemExit(f"sb3-irrl-zoo needs rl-zoo3: pip install 'sb3_irrl[zoo]' ({error})") from error
+    import rl_zoo3.train
+
+    from sb3_irrl.hyperparams_opt import TuningExperimentManager
+
     register_algos()
-    saved_argv = sys.argv
+    saved_argv, saved_manager = sys.argv, rl_zoo3.train.ExperimentManager
     sys.argv = [saved_argv[0] if saved_argv else "sb3-irrl-zoo", *_prepare_args(args)]
+    # train's search also draws the residual bound of a residual task (a wrapper argument, out of a sampler's reach)
+    rl_zoo3.train.ExperimentManager = TuningExperimentManager  # type: ignore[misc]
     try:
         rl_zoo3.cli.main()
     finally:
         sys.argv = saved_argv
+        rl_zoo3.train.ExperimentManager = saved_manager  # type: ignore[misc]
 
 
 if __name__ == "__main__":

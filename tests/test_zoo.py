@@ -342,3 +342,94 @@ def test_zoo_train_enjoy_sac1_in_process(tmp_path, capsys):
     main(["enjoy", *common, "-n", "120", "--reward-log", str(reward_log)])
     assert "Episodes" in capsys.readouterr().out
     _check_enjoy(SAC1, run_dir, reward_log, 120)
+
+
+def _optimize_command(logs: Path, storage: Path, seed: int, *extra: str) -> list[str]:
+    return [
+        str(Path(sys.executable).with_name("sb3-irrl-zoo")),
+        "train",
+        "--algo",
+        "irrl",
+        "--env",
+        ENV_SFM,
+        "-f",
+        str(logs),
+        "--num-threads",
+        "1",
+        "--seed",
+        str(seed),
+        "--storage",
+        str(storage),
+        "--study-name",
+        "irrl-sfm",
+        "-n",
+        "60",
+        *extra,
+    ]
+
+
+def test_zoo_optimize_irrl_two_workers_share_a_journal_study(tmp_path):
+    """Two ``train -optimize`` processes on one journal-file study: 4 finished trials whose models match their draws."""
+    import optuna
+
+    from sb3_irrl.hyperparams_opt import NET_ARCHS, RESIDUAL_SCALE_RANGE
+
+    storage = tmp_path / "study" / "irrl.log"
+    environ = {**os.environ, "MPLBACKEND": "Agg"}
+    search = ["-optimize", "--n-trials", "2", "--n-evaluations", "1", "--eval-episodes", "1", "--pruner", "none"]
+    search += ["--sampler", "random", "--no-optim-plots"]
+    workers = [
+        subprocess.Popen(
+            [
+                *_optimize_command(tmp_path / f"logs{seed}", storage, seed, *search),
+                "--optimization-log-path",
+                str(tmp_path / f"trials{seed}"),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=environ,
+        )
+        for seed in (1, 2)
+    ]
+    for worker in workers:
+        _, err = worker.communicate(timeout=400)
+        assert worker.returncode == 0, err[-3000:]
+
+    study = optuna.load_study(
+        study_name="irrl-sfm",
+        storage=optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(storage))),
+    )
+    trials = study.trials
+    assert [trial.state for trial in trials] == [optuna.trial.TrialState.COMPLETE] * 4
+    assert all(np.isfinite(trial.value) for trial in trials)
+    assert len({trial.params["learning_rate"] for trial in trials}) == 4  # two seeds: four different draws
+    assert set(trials[0].params) == {
+        "learning_rate",
+        "actor_learning_rate",
+        "ent_coef_init",
+        "ent_coef_learning_rate",
+        "net_arch",
+        "residual_scale",
+    }
+    # every trial trained the model it drew: rl-zoo3 saved each trial's best model in its worker's folder
+    saved = {path.parent.name: path for seed in (1, 2) for path in (tmp_path / f"trials{seed}").glob("trial_*/best_model.zip")}
+    assert sorted(saved) == [f"trial_{trial.number}" for trial in trials]
+    for trial in trials:
+        model = IRRL.load(saved[f"trial_{trial.number}"], device="cpu")
+        scale = trial.params["residual_scale"]
+        assert RESIDUAL_SCALE_RANGE[0] <= scale <= RESIDUAL_SCALE_RANGE[1]
+        assert model.action_space.high.tolist() == pytest.approx([scale, scale], rel=1e-6)
+        assert model.lr_schedule(1.0) == pytest.approx(trial.params["learning_rate"])
+        assert model.actor_learning_rate == pytest.approx(trial.params["actor_learning_rate"])
+        assert model.ent_coef == f"auto_{trial.params['ent_coef_init']}"
+        assert model.policy.net_arch == NET_ARCHS[trial.params["net_arch"]]
+
+    # --trial-id trains with a stored trial's draws, the residual bound included (trial 0 is skipped by rl-zoo3)
+    replay = trials[3]
+    main(_optimize_command(tmp_path / "replay", storage, 0, "--trial-id", str(replay.number))[1:])
+    model = IRRL.load(tmp_path / "replay" / "irrl" / f"{ENV_SFM.replace('/', '-')}_1" / f"{ENV_SFM.replace('/', '-')}.zip")
+    assert model.action_space.high.tolist() == pytest.approx([replay.params["residual_scale"]] * 2, rel=1e-6)
+    assert model.lr_schedule(1.0) == pytest.approx(replay.params["learning_rate"])
+    assert model.actor_learning_rate == pytest.approx(replay.params["actor_learning_rate"])
+    assert model.policy.net_arch == NET_ARCHS[replay.params["net_arch"]]
