@@ -262,16 +262,32 @@ def test_merge_keeps_the_nearest_in_the_body_frame() -> None:
 
 
 # ---------------------------------------------------------------------------------------------- judgement
-@pytest.mark.parametrize("case", range(6))
-def test_judge_step_reproduces_the_simulator(case: int) -> None:
-    """Fed the simulator's relative motion, judge_step gives the simulator's reward, end and min_dist each step."""
-    env = CrowdNavEnv(human_policy="orca", n_humans=5)
-    obs, _ = env.reset(options={"case": case})
-    policy = LinearPolicy()
+def _toward_nearest_pedestrian(env: CrowdNavEnv) -> np.ndarray:
+    """Almost full speed at the nearest pedestrian (robot frame): a collision course (inside the speed limit, so
+    the simulator executes the action unclipped)."""
+    rel = env.human_positions - env.robot_position
+    direction = rel[np.argmin(np.linalg.norm(rel, axis=1))]
+    direction = 0.99 * direction / np.linalg.norm(direction)
     c, s = math.cos(env.robot_heading), math.sin(env.robot_heading)
-    outcomes = []
+    return np.array([c * direction[0] + s * direction[1], -s * direction[0] + c * direction[1]], dtype=np.float32)
+
+
+def _judge_episode(env: CrowdNavEnv, case: int, controller: str) -> tuple[str, int]:
+    """Play one episode, judging every step with judge_step and comparing with the simulator's own result.
+
+    :return: the simulator's outcome and the number of discomfort steps (a negative reward before the end)
+    """
+    obs, _ = env.reset(options={"case": case})
+    linear = LinearPolicy()
+    c, s = math.cos(env.robot_heading), math.sin(env.robot_heading)
+    discomfort_steps = 0
     while True:
-        action = policy(obs)
+        if controller == "linear":
+            action = linear(obs)
+        elif controller == "toward_pedestrian":
+            action = _toward_nearest_pedestrian(env)
+        else:
+            action = np.zeros(2, dtype=np.float32)
         world = np.array([c * action[0] - s * action[1], s * action[0] + c * action[1]], dtype=np.float64)
         rel_start = env.human_positions - env.robot_position
         rel_end = rel_start + (env.human_velocities - world) * env.time_step
@@ -280,12 +296,38 @@ def test_judge_step_reproduces_the_simulator(case: int) -> None:
         obs, reward, terminated, truncated, info = env.step(action)
         assert judged.reward == pytest.approx(reward, abs=1e-12)
         assert (judged.terminated, judged.truncated) == (terminated, truncated)
+        assert judged.outcome == info.get("outcome")  # None while the episode goes on
+        assert (judged.collided_with is not None) == info["collision"]
         if not info["collision"]:
             assert judged.min_dist == pytest.approx(info["min_dist"], abs=1e-12)
+        if judged.outcome is None and reward < 0:
+            discomfort_steps += 1
         if terminated or truncated:
-            assert judged.outcome == info["outcome"]
-            outcomes.append(info["outcome"])
-            break
+            return info["outcome"], discomfort_steps
+
+
+@pytest.mark.parametrize(
+    "controller, robot_visible, outcome",
+    [
+        ("linear", True, "success"),  # straight to the goal, avoided by ORCA pedestrians that see it
+        ("toward_pedestrian", False, "collision"),  # pedestrians that ignore the robot, which drives at them
+        ("still", True, "timeout"),  # a robot that stays put, avoided as well
+    ],
+)
+@pytest.mark.parametrize("case", range(6))
+def test_judge_step_reproduces_the_simulator(case: int, controller: str, robot_visible: bool, outcome: str) -> None:
+    """Fed the simulator's relative motion, judge_step gives the simulator's reward, outcome, end and min_dist at
+    every step of successes, collisions and time-outs."""
+    env = CrowdNavEnv(human_policy="orca", n_humans=5, robot_visible=robot_visible)
+    assert _judge_episode(env, case, controller)[0] == outcome
+
+
+def test_judge_step_discomfort_penalty_matches_the_simulator() -> None:
+    """Steps closer than the discomfort distance before the end: judge_step's penalty is the simulator's, each one."""
+    env = CrowdNavEnv(human_policy="orca", n_humans=5, robot_visible=False)
+    # _judge_episode compares every step's reward; the collision courses come within the discomfort distance
+    discomfort = [_judge_episode(env, case, "toward_pedestrian")[1] for case in range(6)]
+    assert min(discomfort) >= 1 and sum(discomfort) >= 10
 
 
 def test_judge_step_rejects_mismatched_arrays() -> None:
