@@ -252,6 +252,42 @@ def test_train_prints_the_table_against_the_base_and_writes_the_figures(
     assert all(p.stat().st_size > 10_000 for p in figures.glob("*.png"))
 
 
+def test_select_best_keeps_the_model_of_the_best_validation_point(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``train --select-best``: best_model.zip is the model of the curve point with the best validation
+    (success rate, then return), the first of equals, and the record names that point."""
+    from sb3_irrl import IRRL
+    from sb3_irrl.experiments import runner
+
+    states: list[dict[str, th.Tensor]] = []
+    evaluate_point = runner._Trainer.evaluate_point
+
+    def evaluate_and_record(self: Any) -> None:
+        evaluate_point(self)
+        states.append({k: v.clone() for k, v in self.model.policy.state_dict().items()})
+
+    monkeypatch.setattr(runner._Trainer, "evaluate_point", evaluate_and_record)
+    args = ["train", "--method", "irrl", "--human-policy", "sfm", "--episodes", "8", "--eval-every", "2"]
+    args += ["--eval-episodes", "1", "--val-episodes", "3", "--final-episodes", "1", "--select-best", "--quiet"]
+    # a fast weight average, so that a few episodes move the deployed (averaged) actor and the validation scores
+    args += ["--hyperparams", '{"actor_averaging": 0.05}', "--no-plots", "--out", str(tmp_path)]
+    assert main(args) == 0
+    run_dir = tmp_path / "runs" / "sfm" / "irrl" / "seed0"
+    record = json.loads((run_dir / "run.json").read_text())
+    curve = record["curve"]
+    assert len(curve) == len(states) == 5
+    keys = [(point["val"]["success_rate"], point["val"]["return"]) for point in curve]
+    best = keys.index(max(keys))
+    # the scores differ (a reversed comparison picks another point) and so do the models (a wrong one is seen)
+    assert keys.index(min(keys)) != best
+    assert all(any(not th.equal(states[i][k], states[best][k]) for k in states[best]) for i in range(len(states)) if i != best)
+    assert record["best"]["episodes"] == curve[best]["episodes"] and record["best"]["steps"] == curve[best]["steps"]
+    assert record["best"]["val"] == curve[best]["val"]
+    saved = IRRL.load(run_dir / "best_model.zip", device="cpu").policy.state_dict()
+    assert saved.keys() == states[best].keys()
+    for key, value in states[best].items():
+        assert th.equal(saved[key], value), key
+
+
 # -------------------------------------------------------------------------------------------------------- resume
 @pytest.mark.slow
 def test_killed_run_resumes_from_its_checkpoint(tmp_path: Path) -> None:
@@ -312,6 +348,59 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path: Path) -> None:
     assert steps == sorted(steps) and steps[-1] == record["steps"]
     assert (run_dir / "model.zip").exists() and not (run_dir / "checkpoint.json").exists()
     assert not list(run_dir.glob("ckpt-*"))
+
+
+def test_resumed_learner_equals_the_checkpointed_one(tmp_path: Path) -> None:
+    """A run stopped after a checkpoint resumes with the checkpointed learner: every weight, Adam moment,
+    temperature, input and TD statistic, counter and the run's own records; fresh random numbers drawn
+    reproducibly from the checkpoint."""
+    import random
+
+    from irrl_state import assert_same_state, learner_state
+
+    from sb3_irrl.experiments import runner
+
+    class Stopped(Exception):
+        pass
+
+    spec = RunSpec(method="irrl", episodes=8, eval_every=2, eval_episodes=1, final_episodes=1, out=str(tmp_path))
+    hp = runner.hyperparams(spec.method_info, spec.human_policy, spec.config)
+    first = runner._Trainer(spec, lambda line: None, hp)
+    first.build()
+    checkpointed: dict[str, Any] = {}
+    checkpoint = first.checkpoint
+
+    def checkpoint_then_stop() -> None:
+        checkpoint()
+        if first.episodes >= 4:  # a kill right after the second training checkpoint
+            checkpointed["learner"] = learner_state(first.model)
+            checkpointed["run"] = {k: v for k, v in first._state().items() if k not in ("time", "timing")}
+            raise Stopped
+
+    first.checkpoint = checkpoint_then_stop  # type: ignore[method-assign]
+    with pytest.raises(Stopped):
+        first.train()
+    assert checkpointed["learner"]["counters"][0] > 0 and checkpointed["learner"]["counters"][1] > 0
+
+    rng_states = []
+    for _ in range(2):
+        resumed = runner._Trainer(spec, lambda line: None, hp)
+        resumed.build()
+        assert_same_state(learner_state(resumed.model), checkpointed["learner"])
+        run_state = {k: v for k, v in resumed._state().items() if k not in ("time", "timing", "resumes")}
+        assert run_state == {k: v for k, v in checkpointed["run"].items() if k != "resumes"}
+        assert resumed.resumes == checkpointed["run"]["resumes"] + 1
+        rng_states.append(
+            (th.get_rng_state(), np.random.get_state()[1].copy(), random.getstate(), resumed.model.action_space.sample())
+        )
+    # two resumes from one checkpoint draw the same random numbers
+    assert th.equal(rng_states[0][0], rng_states[1][0])
+    np.testing.assert_array_equal(rng_states[0][1], rng_states[1][1])
+    assert rng_states[0][2] == rng_states[1][2]
+    np.testing.assert_array_equal(rng_states[0][3], rng_states[1][3])
+    # and the resumed run finishes the budget from there
+    resumed.train()
+    assert resumed.episodes == 8 and [point["episodes"] for point in resumed.curve] == [0, 2, 4, 6, 8]
 
 
 @pytest.mark.slow
