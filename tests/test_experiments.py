@@ -420,7 +420,6 @@ def test_every_learner_starts_at_the_base_and_a_finished_run_is_reused(tmp_path:
 # ------------------------------------------------------------------------------------------------------------ Ray
 @pytest.mark.slow
 def test_ray_backend_runs_the_grid_on_a_local_instance(tmp_path: Path) -> None:
-    pytest.importorskip("ray")
     specs = grid_specs(
         ["sfm", "irrl"], ["sfm"], [0, 1], episodes=3, eval_every=3, eval_episodes=2, final_episodes=3, out=str(tmp_path)
     )

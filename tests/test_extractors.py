@@ -5,6 +5,7 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
+import torch_geometric.nn as pyg_nn
 from gymnasium import spaces
 from torch import nn
 
@@ -184,7 +185,6 @@ def test_batch_of_one_equals_batch_of_256(kwargs: dict) -> None:
 @pytest.mark.parametrize("n_layers, heads, graph", [(1, 1, "star"), (2, 2, "star"), (2, 2, "complete")])
 def test_extractor_matches_pyg_stack(n_layers: int, heads: int, graph: str) -> None:
     """The wiring (embedding, activation between layers, robot node output; fast path for one layer) against PyG."""
-    pyg_nn = pytest.importorskip("torch_geometric.nn")
     ext = make_extractor(torch.float64, n_layers=n_layers, graph=graph, heads=heads)
     torch.manual_seed(1)
     convs = [pyg_nn.GATv2Conv(16 if i == 0 else 16 * heads, 16, heads=heads).double() for i in range(n_layers)]

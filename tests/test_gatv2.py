@@ -5,10 +5,9 @@ from typing import Any
 
 import pytest
 import torch
+import torch_geometric.nn as pyg_nn
 
 from sb3_irrl.policies.gatv2 import DenseGATv2Conv
-
-pyg_nn = pytest.importorskip("torch_geometric.nn")
 
 MAX_HUMANS = 5
 IN_CH, OUT_CH = 7, 6

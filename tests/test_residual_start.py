@@ -10,6 +10,7 @@ from gymnasium import spaces
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 
+from sb3_irrl.envs import CrowdNavEnv
 from sb3_irrl.policies import (
     GATv2Extractor,
     ResidualActorCriticPolicy,
@@ -18,6 +19,7 @@ from sb3_irrl.policies import (
     last_linear,
     zero_init_residual,
 )
+from sb3_irrl.wrappers import ResidualActionWrapper
 
 MAX_HUMANS = 5
 SCALE = 0.5
@@ -191,12 +193,8 @@ def test_bad_model() -> None:
 
 def test_crowd_nav_env_drives_like_its_base() -> None:
     """With the real CrowdNavEnv and ResidualActionWrapper: executed action == base action at init."""
-    envs = pytest.importorskip("sb3_irrl.envs")
-    wrappers = pytest.importorskip("sb3_irrl.wrappers")
-    if not hasattr(envs, "CrowdNavEnv") or not hasattr(wrappers, "ResidualActionWrapper"):
-        pytest.skip("CrowdNavEnv / ResidualActionWrapper not available")
     torch.set_num_threads(1)
-    env = wrappers.ResidualActionWrapper(envs.CrowdNavEnv(human_policy="orca"), base_policy="sfm", residual_scale=SCALE)
+    env = ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), base_policy="sfm", residual_scale=SCALE)
     for algo in (SAC, TD3, PPO):
         model = _build(algo, "class", env)
         obs, _ = env.reset(seed=3)

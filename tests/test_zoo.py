@@ -9,7 +9,9 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
+import optuna
 import pytest
+import rl_zoo3.utils as rl_zoo3_utils
 import stable_baselines3
 import torch
 import yaml
@@ -17,6 +19,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.utils import LinearSchedule
 
 from sb3_irrl.algorithms import IRRL, SAC1, TD3_1, StreamAC
+from sb3_irrl.hyperparams_opt import NET_ARCHS, RESIDUAL_SCALE_RANGE
 from sb3_irrl.wrappers import ResidualActionWrapper
 from sb3_irrl.zoo import (
     ENV_IDS,
@@ -33,7 +36,6 @@ from sb3_irrl.zoo import (
 )
 
 matplotlib.use("Agg")
-rl_zoo3_utils = pytest.importorskip("rl_zoo3.utils")
 
 ENV_SFM = ENV_IDS["sfm"]
 TINY = "policy_kwargs:dict(net_arch=[16],features_extractor_kwargs=dict(hidden_dim=16))"
@@ -370,9 +372,6 @@ def _optimize_command(logs: Path, storage: Path, seed: int, *extra: str) -> list
 
 def test_zoo_optimize_irrl_two_workers_share_a_journal_study(tmp_path):
     """Two ``train -optimize`` processes on one journal-file study: 4 finished trials whose models match their draws."""
-    import optuna
-
-    from sb3_irrl.hyperparams_opt import NET_ARCHS, RESIDUAL_SCALE_RANGE
 
     storage = tmp_path / "study" / "irrl.log"
     environ = {**os.environ, "MPLBACKEND": "Agg"}
