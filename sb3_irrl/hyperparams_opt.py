@@ -264,7 +264,7 @@ def _is_residual(env_wrapper: Any) -> bool:
     return any(entry == _RESIDUAL_WRAPPER or (isinstance(entry, dict) and _RESIDUAL_WRAPPER in entry) for entry in entries)
 
 
-class TuningExperimentManager(ExperimentManager):  # type: ignore[misc]  # rl-zoo3 ships no type information
+class TuningExperimentManager(ExperimentManager):
     """
     The ``ExperimentManager`` ``sb3-irrl-zoo train`` runs: rl-zoo3's, plus the residual bound of a residual task.
     During a search it draws ``residual_scale`` (:func:`sample_residual_scale`) for the residual wrapper of every

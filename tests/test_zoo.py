@@ -33,6 +33,7 @@ from sb3_irrl.zoo import (
     load_hyperparams,
     main,
     make_env,
+    register_algos,
 )
 
 matplotlib.use("Agg")
@@ -344,6 +345,31 @@ def test_zoo_train_enjoy_sac1_in_process(tmp_path, capsys):
     main(["enjoy", *common, "-n", "120", "--reward-log", str(reward_log)])
     assert "Episodes" in capsys.readouterr().out
     _check_enjoy(SAC1, run_dir, reward_log, 120)
+
+
+@pytest.mark.parametrize("algo", ["irrl", "sac1", "td3_1", "stream_ac"])
+def test_samplers_are_registered_and_build_what_they_draw(algo):
+    """rl-zoo3's tables hold a sampler and a converter per algorithm; the drawn values reach the model."""
+    from rl_zoo3 import hyperparams_opt
+
+    register_algos()
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    trial = study.ask()
+    kwargs = hyperparams_opt.HYPERPARAMS_SAMPLER[algo](trial, 2, 1, {})
+    assert hyperparams_opt.HYPERPARAMS_CONVERTER[algo](trial.params) == kwargs  # a --trial-id replay builds the same
+    hp = load_hyperparams(algo, "sfm")
+    model = hp.algo_class(hp.policy, hp.make_env(), seed=0, device="cpu", **hp.model_kwargs(**kwargs))
+    for key, value in kwargs.items():
+        if key == "learning_rate":
+            assert model.lr_schedule(1.0) == pytest.approx(value)
+        elif key == "policy_kwargs":
+            assert model.policy.net_arch == value["net_arch"] == NET_ARCHS[trial.params["net_arch"]]
+        else:
+            assert getattr(model, key) == pytest.approx(value) if isinstance(value, float) else getattr(model, key) == value
+    study.tell(trial, 0.0)
+    # the next trial draws other values (the samplers search, they do not return constants)
+    other = study.ask()
+    assert hyperparams_opt.HYPERPARAMS_SAMPLER[algo](other, 2, 1, {}) != kwargs
 
 
 def _optimize_command(logs: Path, storage: Path, seed: int, *extra: str) -> list[str]:
