@@ -145,8 +145,9 @@ def test_stock_policy_is_not_zero() -> None:
 
 
 @pytest.mark.parametrize("algo", [SAC, TD3, PPO], ids=lambda a: a.__name__)
-def test_still_learns(algo: type[BaseAlgorithm]) -> None:
-    """A few hundred steps: gradients reach the zeroed layer and the residual moves away from zero."""
+def test_gradients_reach_the_zeroed_layer(algo: type[BaseAlgorithm]) -> None:
+    """A few hundred steps: the zeroed mean layer is not stuck at zero (gradients reach it) and the residual
+    moves away from zero. A check of the gradient path, not of learning (see test_sac1_td3_1.py's Pendulum tests)."""
     torch.set_num_threads(1)
     env = TinyCrowdEnv()
     model = _build(algo, "class", env, seed=1)

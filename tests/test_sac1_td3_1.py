@@ -222,7 +222,7 @@ def test_crowd_env_gnn_policy(algo: Any, gnn_policy: Any) -> None:
     assert model._n_updates == 60
     assert all(th.isfinite(p).all() for p in model.policy.parameters())
     residual, _ = model.predict(model.env.reset(), deterministic=True)
-    assert np.abs(residual).max() > 0  # the residual has been trained
+    assert np.abs(residual).max() > 0  # gradients reach the zeroed mean layer (learning: the Pendulum tests)
 
 
 # --------------------------------------------------------------------------------------- save / load / seeds
