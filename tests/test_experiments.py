@@ -256,16 +256,16 @@ def test_select_best_keeps_the_model_of_the_best_validation_point(tmp_path: Path
     """``train --select-best``: best_model.zip is the model of the curve point with the best validation
     (success rate, then return), the first of equals, and the record names that point."""
     from sb3_irrl import IRRL
-    from sb3_irrl.experiments import runner
+    from sb3_irrl.experiments import trainer
 
     states: list[dict[str, th.Tensor]] = []
-    evaluate_point = runner._Trainer.evaluate_point
+    evaluate_point = trainer.Trainer.evaluate_point
 
     def evaluate_and_record(self: Any) -> None:
         evaluate_point(self)
         states.append({k: v.clone() for k, v in self.model.policy.state_dict().items()})
 
-    monkeypatch.setattr(runner._Trainer, "evaluate_point", evaluate_and_record)
+    monkeypatch.setattr(trainer.Trainer, "evaluate_point", evaluate_and_record)
     args = ["train", "--method", "irrl", "--human-policy", "sfm", "--episodes", "8", "--eval-every", "2"]
     args += ["--eval-episodes", "1", "--val-episodes", "3", "--final-episodes", "1", "--select-best", "--quiet"]
     # a fast weight average, so that a few episodes move the deployed (averaged) actor and the validation scores
@@ -356,16 +356,17 @@ def test_resumed_learner_equals_the_checkpointed_one(tmp_path: Path) -> None:
     reproducibly from the checkpoint."""
     import random
 
-    from irrl_state import assert_same_state, learner_state
+    from conftest import assert_same_state, learner_state
 
-    from sb3_irrl.experiments import runner
+    from sb3_irrl.experiments import trainer
+    from sb3_irrl.experiments.methods import hyperparams
 
     class Stopped(Exception):
         pass
 
     spec = RunSpec(method="irrl", episodes=8, eval_every=2, eval_episodes=1, final_episodes=1, out=str(tmp_path))
-    hp = runner.hyperparams(spec.method_info, spec.human_policy, spec.config)
-    first = runner._Trainer(spec, lambda line: None, hp)
+    hp = hyperparams(spec.method_info, spec.human_policy, spec.config)
+    first = trainer.Trainer(spec, lambda line: None, hp)
     first.build()
     checkpointed: dict[str, Any] = {}
     checkpoint = first.checkpoint
@@ -380,11 +381,11 @@ def test_resumed_learner_equals_the_checkpointed_one(tmp_path: Path) -> None:
     first.checkpoint = checkpoint_then_stop  # type: ignore[method-assign]
     with pytest.raises(Stopped):
         first.train()
-    assert checkpointed["learner"]["counters"][0] > 0 and checkpointed["learner"]["counters"][1] > 0
+    assert checkpointed["learner"]["num_timesteps"] > 0 and checkpointed["learner"]["_n_updates"] > 0
 
     rng_states = []
     for _ in range(2):
-        resumed = runner._Trainer(spec, lambda line: None, hp)
+        resumed = trainer.Trainer(spec, lambda line: None, hp)
         resumed.build()
         assert_same_state(learner_state(resumed.model), checkpointed["learner"])
         run_state = {k: v for k, v in resumed._state().items() if k not in ("time", "timing", "resumes")}

@@ -23,6 +23,7 @@ LAYERS = {
     "experiments": 6,
     "cli": 7,
     "zoo": 7,
+    "hyperparams_opt": 7,
 }
 #: Old module paths kept importable for saved models and scripts; they resolve upward on first use.
 ALIASES = {"sb3_irrl.policies.actor_critic"}
