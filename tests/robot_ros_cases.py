@@ -837,12 +837,157 @@ def test_online_workflow_resumes_after_a_kill(sim_robot: SimRobot, tmp_path) -> 
     table = (out / "table.md").read_text()
     assert "| Before |" in table and "| After |" in table and "Success" in table
     bags = sorted(p.name for p in (out / "bags").iterdir())
-    assert bags == ["after_000", "before_000", "learn_000", "learn_001", "learn_002"]
+    # learn_001.1: the episode the kill cut off, reindexed and kept beside the redone one
+    assert bags == ["after_000", "before_000", "learn_000", "learn_001", "learn_001.1", "learn_002"]
     from rosbags.rosbag2 import Reader
 
-    with Reader(out / "bags" / "learn_001") as reader:
-        counts = {c.topic: c.msgcount for c in reader.connections}
-    assert counts["/cmd_vel"] > 10 and counts["/odom"] > 10 and counts["/irrl/cmd_request"] > 5
+    for name, least in (("learn_001", 10), ("learn_001.1", 3)):  # the killed episode ran about 1.5 s
+        with Reader(out / "bags" / name) as reader:
+            counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts["/cmd_vel"] > least and counts["/odom"] > least and counts["/irrl/cmd_request"] > least // 2
+
+
+# ---------------------------------------------------------------------------------------------- bags
+#: the topic of the recording cases (std_msgs/String, numbered messages)
+CHATTER = "/irrl_test/chatter"
+
+
+def recorder_main(argv: list[str]) -> int:
+    """A recording process: a bag of ``CHATTER`` at ``--bag``; records until killed, or ``--stop`` at once."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from sb3_irrl.robot.recorder import BagRecorder
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--bag", required=True)
+    parser.add_argument("--stop", action="store_true", help="close the new bag right away and exit")
+    args = parser.parse_args(argv)
+    rclpy.init()
+    node = rclpy.create_node("bag_test_recorder")
+    recorder = BagRecorder(node, {CHATTER: ("std_msgs/msg/String", base_config().topics.safety_status)})
+    recorder.start(args.bag)
+    print(f"KEPT {recorder.kept}", flush=True)
+    if args.stop:
+        print(f"STOPPED {recorder.stop()}", flush=True)
+        recorder.close()
+        return 0
+    print("RECORDING", flush=True)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    while True:
+        executor.spin_once(timeout_sec=0.05)
+
+
+def _bag_strings(path: Any) -> list[str]:
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    typestore = get_typestore(Stores.ROS2_HUMBLE)
+    with Reader(path) as reader:
+        return [typestore.deserialize_cdr(raw, con.msgtype).data for con, _, raw in reader.messages()]
+
+
+def test_kill_9_mid_recording_leaves_a_readable_bag_that_a_rerun_keeps(tmp_path) -> None:
+    """SIGKILL of the recording process: the bag's database holds every message published until the last commit
+    before the kill; a rerun reindexes it, keeps it beside the new bag and deletes nothing."""
+    import rclpy
+    from std_msgs.msg import String
+
+    from sb3_irrl.robot import ros_io
+    from sb3_irrl.robot.recorder import COMMIT_INTERVAL
+
+    bag = tmp_path / "learn_001"
+    child = subprocess.Popen(
+        script_command(HERE, ["recorder", "--bag", str(bag)]), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, text=True
+    )
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("bag_test_talker", context=context, start_parameter_services=False)
+    try:
+        assert child.stdout is not None
+        assert child.stdout.readline().strip() == "KEPT None"
+        assert child.stdout.readline().strip() == "RECORDING"
+        publisher = node.create_publisher(String, CHATTER, ros_io.qos(base_config().topics.safety_status))
+        deadline = time.time() + 10.0
+        while publisher.get_subscription_count() == 0:
+            assert time.time() < deadline, "the recorder's subscription was not discovered within 10 s"
+            time.sleep(0.05)
+        time.sleep(0.2)  # let the reliable match settle on both sides
+        published = [f"message {i}" for i in range(200)]
+        for text in published:
+            publisher.publish(String(data=text))
+            time.sleep(0.005)
+        time.sleep(3 * COMMIT_INTERVAL + 0.2)
+        child.kill()
+        child.wait()
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert child.returncode == -signal.SIGKILL
+    assert not (bag / "metadata.yaml").exists()  # what a crash leaves: the database, no index
+    kept = _bag_strings(bag / "learn_001.db3")  # readable as it is
+    record("bag_messages_kept_after_kill_9_of_200", float(len(kept)))
+    assert kept == published
+
+    rerun = subprocess.run(
+        script_command(HERE, ["recorder", "--bag", str(bag), "--stop"]),
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert rerun.returncode == 0, rerun.stderr[-3000:]
+    assert rerun.stdout.split("\n")[:2] == [f"KEPT {bag}.1", "STOPPED 0"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["learn_001", "learn_001.1"]
+    assert (bag.parent / "learn_001.1" / "metadata.yaml").exists()
+    assert _bag_strings(bag.parent / "learn_001.1") == published  # a bag directory again, nothing lost
+    assert _bag_strings(bag) == []  # the new bag, beside the old one
+
+
+def test_the_gate_notices_a_dead_base_driver_while_the_learner_records(tmp_path) -> None:
+    """The learner's node subscribes /cmd_vel to record it; SIGKILL of the base driver must still read as
+    "nobody is listening" once DDS drops the dead participant."""
+    import rclpy
+
+    from sb3_irrl.robot.recorder import BagRecorder, default_topics
+    from sb3_irrl.robot.safety_node import SafetyNode
+
+    cfg = base_config()
+    robot = SimRobot(cfg, str(tmp_path / "commands.log"))
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    gate = SafetyNode(cfg, context=context)
+    learner_node = rclpy.create_node(f"{cfg.node_name}_env", context=context, start_parameter_services=False)
+    recorder = BagRecorder(learner_node, default_topics(cfg))
+    try:
+        deadline = time.time() + 20.0
+        while not gate.has_subscriber():
+            assert time.time() < deadline, "the base driver's /cmd_vel subscription was not discovered within 20 s"
+            time.sleep(0.05)
+        t_kill = time.time()
+        robot.process.kill()
+        robot.process.wait()
+        deadline = time.time() + 40.0
+        while gate.has_subscriber():
+            assert time.time() < deadline, "the gate still counts a listener 40 s after the base driver died"
+            time.sleep(0.05)
+        noticed = time.time() - t_kill
+        record("gate_notices_dead_driver", noticed)
+        assert gate._cmd_pub.get_subscription_count() >= 1  # the recorder still listens; it does not count
+        out = gate.gate.output(time.monotonic(), gate.has_subscriber())
+        assert not out.moving and out.reason == "no subscriber on the command topic"
+        assert (out.vx, out.vy, out.wz) == (0.0, 0.0, 0.0)
+    finally:
+        recorder.close()
+        gate.close()
+        gate.destroy_node()
+        learner_node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        robot.close()
 
 
 # ---------------------------------------------------------------------------------------------- learner process
@@ -909,4 +1054,6 @@ if __name__ == "__main__":
         sys.exit(learner_main(sys.argv[2:]))
     if sys.argv[1:2] == ["online"]:
         sys.exit(online_main(sys.argv[2:]))
+    if sys.argv[1:2] == ["recorder"]:
+        sys.exit(recorder_main(sys.argv[2:]))
     raise SystemExit("usage: robot_ros_cases.py learner --config-json JSON")

@@ -57,6 +57,7 @@ class SafetyNode(Node):
         node = self
         topics = config.topics
         self._cmd_pub, self._make_cmd = ros_io.command_publisher(node, config)
+        self._recording_node = f"{config.node_name}_env"  # the learner's node: records /cmd_vel, drives nothing
         self._status_pub = node.create_publisher(String, topics.safety_status.name, ros_io.qos(topics.safety_status))
         self._String = String
         self.limits = InputLimits.from_config(config)
@@ -119,8 +120,15 @@ class SafetyNode(Node):
         self._publish()
 
     def has_subscriber(self) -> bool:
-        """Whether ``/cmd_vel`` has at least one subscriber."""
-        return bool(self._cmd_pub.get_subscription_count() > 0)
+        """Whether ``/cmd_vel`` has a subscriber other than the learner's node (the base driver, presumably).
+
+        The learner's node ``<node_name>_env`` subscribes ``/cmd_vel`` to record it into the bags; counting it
+        would hide a dead base driver for as long as the recording runs.
+        """
+        if self._cmd_pub.get_subscription_count() == 0:
+            return False
+        infos = self.get_subscriptions_info_by_topic(self._cmd_pub.topic_name)
+        return any(info.node_name != self._recording_node for info in infos)
 
     def _publish(self) -> None:
         with self._publish_lock:
