@@ -168,7 +168,7 @@ class Probe:
 class SimRobot:
     """The simulated robot as its own process, logging every command it receives."""
 
-    def __init__(self, config: RobotConfig, log_path: str) -> None:
+    def __init__(self, config: RobotConfig, log_path: str, env: dict[str, str] | None = None) -> None:
         self.log_path = log_path
         self.process = subprocess.Popen(
             module_command(
@@ -176,6 +176,7 @@ class SimRobot:
                 ["--config-json", json.dumps(config.to_dict()), "--command-log", log_path, "--parent-death"],
             ),
             stdin=subprocess.DEVNULL,
+            env=env,
         )
 
     def commands(self) -> list[tuple[float, float, float, float]]:
@@ -957,7 +958,20 @@ def test_the_gate_notices_a_dead_base_driver_while_the_learner_records(tmp_path)
     from sb3_irrl.robot.safety_node import SafetyNode
 
     cfg = base_config()
-    robot = SimRobot(cfg, str(tmp_path / "commands.log"))
+    # the peers drop a participant that stopped announcing itself after its lease (Fast DDS: 20 s by default);
+    # the driver here announces a 2 s lease, as a robot's DDS profile may
+    with open(os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]) as handle:
+        profile = handle.read()
+    lease = (
+        "<builtin><discovery_config><leaseDuration><sec>2</sec></leaseDuration>"
+        "<leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement></discovery_config>"
+    )
+    assert profile.count("<builtin>") == 1
+    short_lease = tmp_path / "short_lease.xml"
+    short_lease.write_text(profile.replace("<builtin>", lease))
+    robot = SimRobot(
+        cfg, str(tmp_path / "commands.log"), env=dict(os.environ, FASTRTPS_DEFAULT_PROFILES_FILE=str(short_lease))
+    )
     context = rclpy.Context()
     rclpy.init(context=context)
     gate = SafetyNode(cfg, context=context)
@@ -971,12 +985,13 @@ def test_the_gate_notices_a_dead_base_driver_while_the_learner_records(tmp_path)
         t_kill = time.time()
         robot.process.kill()
         robot.process.wait()
-        deadline = time.time() + 40.0
+        deadline = time.time() + 10.0
         while gate.has_subscriber():
-            assert time.time() < deadline, "the gate still counts a listener 40 s after the base driver died"
+            assert time.time() < deadline, "the gate still counts a listener 10 s after the base driver died"
             time.sleep(0.05)
         noticed = time.time() - t_kill
-        record("gate_notices_dead_driver", noticed)
+        record("gate_notices_dead_driver_2s_lease", noticed)
+        assert noticed > 1.0  # noticed by the lease running out (the kill announces nothing), not by chance
         assert gate._cmd_pub.get_subscription_count() >= 1  # the recorder still listens; it does not count
         out = gate.gate.output(time.monotonic(), gate.has_subscriber())
         assert not out.moving and out.reason == "no subscriber on the command topic"
