@@ -350,3 +350,48 @@ def test_light_module_command_runs_without_the_learning_stack() -> None:
 
 def test_robot_config_type() -> None:
     assert isinstance(load_config(None), RobotConfig)
+
+
+# ------------------------------------------------------------------------------------------------------- bags
+_CRASHING_WRITER = """
+import os, signal, sys
+from rosbags.rosbag2 import Writer
+from rosbags.typesys import Stores, get_typestore
+
+store = get_typestore(Stores.ROS2_HUMBLE)
+String = store.types["std_msgs/msg/String"]
+writer = Writer(sys.argv[1], version=8)
+writer.open()
+connection = writer.add_connection("/chatter", "std_msgs/msg/String", typestore=store)
+for i in range(150):
+    writer.write(connection, 1000 + i, store.serialize_cdr(String(data=f"m{i}"), "std_msgs/msg/String"))
+    if i == 99:
+        writer.storage.conn.commit()
+os.kill(os.getpid(), signal.SIGKILL)  # 50 messages uncommitted
+"""
+
+
+def test_a_bag_cut_off_by_sigkill_is_reindexed_and_kept(tmp_path) -> None:
+    pytest.importorskip("rosbags")
+    from rosbags.rosbag2 import Reader
+
+    from sb3_irrl.robot.recorder import keep_existing_bag, reindex_bag
+
+    bag = tmp_path / "learn_003"
+    run = subprocess.run([sys.executable, "-c", _CRASHING_WRITER, str(bag)], capture_output=True, timeout=120)
+    assert run.returncode == -9, run.stderr
+    # no metadata.yaml, and the journal of the transaction the kill cut short
+    assert sorted(p.name for p in bag.iterdir()) == ["learn_003.db3", "learn_003.db3-journal"]
+    assert keep_existing_bag(tmp_path / "nothing_here") is None
+    kept = keep_existing_bag(bag)
+    assert kept == tmp_path / "learn_003.1" and not bag.exists()
+    assert {"learn_003.db3", "metadata.yaml"} <= {p.name for p in kept.iterdir()}
+    with Reader(kept) as reader:  # a bag directory again
+        assert reader.message_count == 100 and reader.start_time == 1000 and reader.end_time == 1100
+        assert [(c.topic, c.msgtype, c.msgcount) for c in reader.connections] == [("/chatter", "std_msgs/msg/String", 100)]
+        assert [t for _, t, _ in reader.messages()] == list(range(1000, 1100))
+    assert reindex_bag(kept) == 100  # a second time: the metadata stays
+    bag.mkdir()
+    assert keep_existing_bag(bag) == tmp_path / "learn_003.2"  # the next free number; an empty leftover kept too
+    with pytest.raises(ValueError, match=r"exactly one \.db3 file.*found 0"):
+        reindex_bag(tmp_path / "learn_003.2")

@@ -75,7 +75,7 @@ def reindex_bag(path: str | os.PathLike[str]) -> int:
     with Reader(files[0]) as reader:
         count = int(reader.message_count)
         start = int(reader.start_time) if count else 0
-        duration = int(reader.end_time) - start if count else 0
+        duration = int(reader.end_time) - 1 - start if count else 0  # the storage reader's end is the last + 1
         topics = [
             {
                 "topic_metadata": {

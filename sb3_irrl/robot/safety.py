@@ -11,7 +11,7 @@ frame) and the gate decides, at a fixed rate and on every request, what reaches 
   latched: requests that resume afterwards are refused until zero has been requested for ``rearm_hold`` (the
   environment's reset does that; a learner waking up mid-episode never drives on);
 * zero velocity for a NaN/inf request;
-* zero velocity until ``/cmd_vel`` has a subscriber;
+* zero velocity until ``/cmd_vel`` has a subscriber (the node that records the bags does not count);
 * zero velocity while a detected person is within ``proximity_stop`` (optional);
 * otherwise the request, with the planar speed clipped to ``max_speed``, ``|angular.z|`` to ``max_angular``,
   and the change since the last published command limited by ``max_accel`` / ``max_angular_accel``;
