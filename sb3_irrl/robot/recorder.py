@@ -60,6 +60,7 @@ def reindex_bag(path: str | os.PathLike[str]) -> int:
     :raises ValueError: when ``path`` holds no ``.db3`` file, or more than one
     """
     import yaml
+    from rosbags.interfaces import ConnectionExtRosbag2
     from rosbags.rosbag2 import Reader
     from rosbags.rosbag2.metadata import dump_qos_v8
 
@@ -81,13 +82,14 @@ def reindex_bag(path: str | os.PathLike[str]) -> int:
                 "topic_metadata": {
                     "name": c.topic,
                     "type": c.msgtype,
-                    "serialization_format": c.ext.serialization_format,
-                    "offered_qos_profiles": dump_qos_v8(list(c.ext.offered_qos_profiles)),
+                    "serialization_format": ext.serialization_format,
+                    "offered_qos_profiles": dump_qos_v8(list(ext.offered_qos_profiles)),
                     "type_description_hash": c.digest,
                 },
                 "message_count": int(c.msgcount),
             }
             for c in reader.connections
+            if isinstance(ext := c.ext, ConnectionExtRosbag2)
         ]
     span = {"starting_time": {"nanoseconds_since_epoch": start}, "duration": {"nanoseconds": duration}}
     info = {
