@@ -5,11 +5,22 @@ import io
 import json
 import pathlib
 import zipfile
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import cloudpickle
 
-__all__ = ["check_saved_algorithm", "saved_policy_class"]
+if TYPE_CHECKING:
+    from typing import Self
+
+    import torch as th
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.type_aliases import GymEnv
+
+    _Algorithm = BaseAlgorithm
+else:  # a plain mixin at run time: the algorithm's own bases provide load()
+    _Algorithm = object
+
+__all__ = ["RefuseOtherAlgorithmsMixin", "check_saved_algorithm", "saved_policy_class"]
 
 
 def saved_policy_class(path: str | pathlib.Path | io.BufferedIOBase) -> type | None:
@@ -80,3 +91,29 @@ def check_saved_algorithm(path: str | pathlib.Path | io.BufferedIOBase, algorith
             f"{algorithm}.load(): {path!s} was saved by {holder} (policy {policy_class.__module__}."
             f"{policy_class.__qualname__}), not by {algorithm}: load it with that algorithm"
         )
+
+
+class RefuseOtherAlgorithmsMixin(_Algorithm):
+    """
+    SB3's :meth:`~stable_baselines3.common.base_class.BaseAlgorithm.load`, refusing a file saved by another
+    algorithm with a message naming it (:func:`check_saved_algorithm`). Put it first among the algorithm's bases
+    and set :attr:`saved_policy_base`.
+    """
+
+    #: the base class of the algorithm's policies
+    saved_policy_base: ClassVar[type]
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: "GymEnv | None" = None,
+        device: "th.device | str" = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> "Self":
+        """SB3's ``load()`` after :func:`check_saved_algorithm` on ``path``."""
+        check_saved_algorithm(path, cls.__name__, cls.saved_policy_base)
+        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)

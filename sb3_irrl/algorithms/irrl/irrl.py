@@ -1,7 +1,5 @@
 """Incremental Residual Reinforcement Learning (IRRL) as a Stable-Baselines3 algorithm."""
 
-import io
-import pathlib
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -24,7 +22,7 @@ from sb3_irrl.algorithms.irrl.policies import GNNPolicy, IRRLPolicy, MlpPolicy, 
 from sb3_irrl.common.finite import check_finite, require_env
 from sb3_irrl.common.interrupt import defer_sigint
 from sb3_irrl.common.progress import add_progress_bar
-from sb3_irrl.common.saved_model import check_saved_algorithm
+from sb3_irrl.common.saved_model import RefuseOtherAlgorithmsMixin
 from sb3_irrl.common.td_scaling import ScaleTDError
 
 SelfIRRL = TypeVar("SelfIRRL", bound="IRRL")
@@ -33,7 +31,7 @@ SelfIRRL = TypeVar("SelfIRRL", bound="IRRL")
 CONTINUAL_TIMESTEPS = 2**62
 
 
-class IRRL(OffPolicyAlgorithm):
+class IRRL(RefuseOtherAlgorithmsMixin, OffPolicyAlgorithm):
     """
     Incremental Residual Reinforcement Learning (IRRL): an incremental, replay-free soft actor-critic that
     learns a residual on top of a frozen base controller (paper: "Incremental Residual Reinforcement Learning
@@ -146,6 +144,7 @@ class IRRL(OffPolicyAlgorithm):
     :param _init_setup_model: whether or not to build the network at the creation of the instance
     """
 
+    saved_policy_base = IRRLPolicy
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": MlpPolicy,
         "MultiInputPolicy": MultiInputPolicy,
@@ -366,22 +365,6 @@ class IRRL(OffPolicyAlgorithm):
             state_dicts.append("ent_coef_optimizer")
             return state_dicts, ["log_ent_coef"]
         return state_dicts, ["ent_coef_tensor"]
-
-    @classmethod
-    def load(  # type: ignore[override]
-        cls: type[SelfIRRL],
-        path: str | pathlib.Path | io.BufferedIOBase,
-        env: GymEnv | None = None,
-        device: th.device | str = "auto",
-        custom_objects: dict[str, Any] | None = None,
-        print_system_info: bool = False,
-        force_reset: bool = True,
-        **kwargs: Any,
-    ) -> SelfIRRL:
-        """SB3's :meth:`~stable_baselines3.common.base_class.BaseAlgorithm.load`, refusing a file saved by another
-        algorithm with a message naming it."""
-        check_saved_algorithm(path, cls.__name__, IRRLPolicy)
-        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     # ---------------------------------------------------------------------------------------------- internals
     def _obs_to_tensor(self, obs: np.ndarray | dict[str, np.ndarray]) -> PyTorchObs:

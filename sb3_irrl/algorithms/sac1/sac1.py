@@ -1,7 +1,5 @@
 """SAC-1: Soft Actor-Critic with a buffer of one, one update per environment step on the latest transition."""
 
-import io
-import pathlib
 from typing import Any, ClassVar, TypeVar
 
 import torch as th
@@ -13,14 +11,14 @@ from stable_baselines3.sac.policies import SACPolicy
 
 from sb3_irrl.algorithms.sac1.policies import CnnPolicy, GNNPolicy, MlpPolicy, MultiInputPolicy
 from sb3_irrl.common.incremental import INCREMENTAL_SETTINGS, LatestTransitionMixin
-from sb3_irrl.common.saved_model import check_saved_algorithm
+from sb3_irrl.common.saved_model import RefuseOtherAlgorithmsMixin
 
 SelfSAC1 = TypeVar("SelfSAC1", bound="SAC1")
 
 __all__ = ["SAC1"]
 
 
-class SAC1(LatestTransitionMixin, SAC):
+class SAC1(RefuseOtherAlgorithmsMixin, LatestTransitionMixin, SAC):
     """
     SAC-1: incremental Soft Actor-Critic, the baseline of the AVG paper.
 
@@ -65,6 +63,7 @@ class SAC1(LatestTransitionMixin, SAC):
     :param _init_setup_model: Whether or not to build the networks at the creation of the instance.
     """
 
+    saved_policy_base = SACPolicy
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": MlpPolicy,
         "CnnPolicy": CnnPolicy,
@@ -133,22 +132,6 @@ class SAC1(LatestTransitionMixin, SAC):
                 lr=self.lr_schedule(1),
                 betas=tuple(self.ent_coef_betas),  # type: ignore[arg-type]
             )
-
-    @classmethod
-    def load(  # type: ignore[override]
-        cls: type[SelfSAC1],
-        path: str | pathlib.Path | io.BufferedIOBase,
-        env: GymEnv | None = None,
-        device: th.device | str = "auto",
-        custom_objects: dict[str, Any] | None = None,
-        print_system_info: bool = False,
-        force_reset: bool = True,
-        **kwargs: Any,
-    ) -> SelfSAC1:
-        """SB3's :meth:`~stable_baselines3.common.base_class.BaseAlgorithm.load`, refusing a file saved by another
-        algorithm with a message naming it."""
-        check_saved_algorithm(path, cls.__name__, SACPolicy)
-        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     def learn(
         self: SelfSAC1,

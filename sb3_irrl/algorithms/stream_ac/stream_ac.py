@@ -1,7 +1,5 @@
 """Stream AC(lambda): streaming actor-critic with eligibility traces and ObGD, one update per environment step."""
 
-import io
-import pathlib
 import sys
 import time
 from typing import Any, ClassVar, TypeVar
@@ -27,7 +25,7 @@ from sb3_irrl.algorithms.stream_ac.policies import (
 )
 from sb3_irrl.common.finite import check_finite, require_env
 from sb3_irrl.common.obgd import ObGD
-from sb3_irrl.common.saved_model import check_saved_algorithm
+from sb3_irrl.common.saved_model import RefuseOtherAlgorithmsMixin
 from sb3_irrl.common.single_env import check_single_env
 
 SelfStreamAC = TypeVar("SelfStreamAC", bound="StreamAC")
@@ -50,7 +48,7 @@ def _cat_obs(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
     return th.cat((first, second))
 
 
-class StreamAC(BaseAlgorithm):
+class StreamAC(RefuseOtherAlgorithmsMixin, BaseAlgorithm):
     """
     Stream AC(lambda) for continuous actions (Elsayed, Vasan & Mahmood 2024).
 
@@ -103,6 +101,7 @@ class StreamAC(BaseAlgorithm):
     :param _init_setup_model: Whether or not to build the networks at the creation of the instance.
     """
 
+    saved_policy_base = StreamACPolicy
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": MlpPolicy,
         "MultiInputPolicy": MultiInputPolicy,
@@ -205,22 +204,6 @@ class StreamAC(BaseAlgorithm):
 
     def _excluded_save_params(self) -> list[str]:
         return super()._excluded_save_params() + ["_action_low", "_action_high", "_env_action_shape", "_trained_params"]
-
-    @classmethod
-    def load(  # type: ignore[override]
-        cls: type[SelfStreamAC],
-        path: str | pathlib.Path | io.BufferedIOBase,
-        env: GymEnv | None = None,
-        device: th.device | str = "auto",
-        custom_objects: dict[str, Any] | None = None,
-        print_system_info: bool = False,
-        force_reset: bool = True,
-        **kwargs: Any,
-    ) -> SelfStreamAC:
-        """SB3's :meth:`~stable_baselines3.common.base_class.BaseAlgorithm.load`, refusing a file saved by another
-        algorithm with a message naming it."""
-        check_saved_algorithm(path, cls.__name__, StreamACPolicy)
-        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     # ------------------------------------------------------------------------------------------------ logging
     def _reset_log_stats(self) -> None:

@@ -1,7 +1,5 @@
 """TD3-1: TD3 with a buffer of one, one update per environment step on the latest transition."""
 
-import io
-import pathlib
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -15,14 +13,14 @@ from stable_baselines3.td3.policies import TD3Policy
 
 from sb3_irrl.algorithms.td3_1.policies import CnnPolicy, GNNPolicy, MlpPolicy, MultiInputPolicy
 from sb3_irrl.common.incremental import INCREMENTAL_SETTINGS, LatestTransitionMixin
-from sb3_irrl.common.saved_model import check_saved_algorithm
+from sb3_irrl.common.saved_model import RefuseOtherAlgorithmsMixin
 
 SelfTD3_1 = TypeVar("SelfTD3_1", bound="TD3_1")
 
 __all__ = ["TD3_1"]
 
 
-class TD3_1(LatestTransitionMixin, TD3):
+class TD3_1(RefuseOtherAlgorithmsMixin, LatestTransitionMixin, TD3):
     """
     TD3-1: incremental Twin Delayed DDPG, a baseline of the IRRL paper.
 
@@ -63,6 +61,7 @@ class TD3_1(LatestTransitionMixin, TD3):
     :param _init_setup_model: Whether or not to build the networks at the creation of the instance.
     """
 
+    saved_policy_base = TD3Policy
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": MlpPolicy,
         "CnnPolicy": CnnPolicy,
@@ -123,22 +122,6 @@ class TD3_1(LatestTransitionMixin, TD3):
         self._reset_log_sums()
         if _init_setup_model:
             self._setup_model()
-
-    @classmethod
-    def load(  # type: ignore[override]
-        cls: type[SelfTD3_1],
-        path: str | pathlib.Path | io.BufferedIOBase,
-        env: GymEnv | None = None,
-        device: th.device | str = "auto",
-        custom_objects: dict[str, Any] | None = None,
-        print_system_info: bool = False,
-        force_reset: bool = True,
-        **kwargs: Any,
-    ) -> SelfTD3_1:
-        """SB3's :meth:`~stable_baselines3.common.base_class.BaseAlgorithm.load`, refusing a file saved by another
-        algorithm with a message naming it."""
-        check_saved_algorithm(path, cls.__name__, TD3Policy)
-        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     def learn(
         self: SelfTD3_1,
