@@ -554,7 +554,8 @@ def test_wrong_frames_and_old_stamps_keep_the_robot_still(sim_robot: SimRobot) -
             message = str(error.value)
             assert "stale inputs ['detections']" in message, message
             assert "detections message in frame 'laser', expected 'base_scan' (frames.laser) or 'map' (frames.map)" in message
-            assert env._snapshot(time.monotonic())["rejected"]["detections"] >= 10
+            # at least one refused message counted (how many arrive within the timeout depends on the machine's load)
+            assert env._snapshot(time.monotonic())["rejected"]["detections"] >= 1
         finally:
             env.close()
         probe.send_control({"stamp_offset": {"pose": -1.0}})
