@@ -33,7 +33,6 @@ ROBOT_MAY_IMPORT = {"common", "envs", "robot"}
 MAX_LINES = 400
 #: Modules over :data:`MAX_LINES` that hold one concern (and the concern): what they hold does not split further.
 ONE_CONCERN = {
-    "algorithms/irrl/irrl.py": "the IRRL algorithm: its collection loop, update and save/load hooks",
     "algorithms/irrl/actor_critic.py": "IRRL's actor and critic networks",
     "algorithms/irrl/batched.py": "K IRRL learners stepped as one",
     "algorithms/stream_ac/stream_ac.py": "the Stream AC(lambda) algorithm: its collection loop, update and save/load hooks",

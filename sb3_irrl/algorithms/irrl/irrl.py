@@ -5,25 +5,20 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.noise import ActionNoise
-from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, PyTorchObs, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule
 
-from sb3_irrl.algorithms.irrl.actor_critic import QCritic, SquashedGaussianActor, squashed_gaussian_log_prob
 from sb3_irrl.algorithms.irrl.arguments import check_learner_arguments, parse_ent_coef
 from sb3_irrl.algorithms.irrl.defaults import defaults_for, merge_policy_kwargs
-from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
-from sb3_irrl.algorithms.irrl.functional import UpdateLosses, UpdateState, ar1_noise, irrl_update, td_scale_step
+from sb3_irrl.algorithms.irrl.learner_state import older_file_defaults
 from sb3_irrl.algorithms.irrl.policies import GNNPolicy, IRRLPolicy, MlpPolicy, MultiInputPolicy
-from sb3_irrl.common.finite import check_finite, require_env
+from sb3_irrl.algorithms.irrl.step import IRRLStepMixin
+from sb3_irrl.common.finite import require_env
 from sb3_irrl.common.interrupt import defer_sigint
 from sb3_irrl.common.progress import add_progress_bar
 from sb3_irrl.common.saved_model import RefuseOtherAlgorithmsMixin
-from sb3_irrl.common.td_scaling import ScaleTDError
 
 SelfIRRL = TypeVar("SelfIRRL", bound="IRRL")
 
@@ -31,7 +26,7 @@ SelfIRRL = TypeVar("SelfIRRL", bound="IRRL")
 CONTINUAL_TIMESTEPS = 2**62
 
 
-class IRRL(RefuseOtherAlgorithmsMixin, OffPolicyAlgorithm):
+class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
     """
     Incremental Residual Reinforcement Learning (IRRL): an incremental, replay-free soft actor-critic that
     learns a residual on top of a frozen base controller (paper: "Incremental Residual Reinforcement Learning
@@ -150,9 +145,6 @@ class IRRL(RefuseOtherAlgorithmsMixin, OffPolicyAlgorithm):
         "MultiInputPolicy": MultiInputPolicy,
         "GNNPolicy": GNNPolicy,
     }
-    policy: IRRLPolicy
-    actor: SquashedGaussianActor
-    critic: QCritic
 
     def __init__(
         self,
@@ -183,16 +175,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, OffPolicyAlgorithm):
         # arguments left at None take the defaults of the policy (the crowd task's with GNNPolicy, AVG's otherwise)
         policy_class = self.policy_aliases.get(policy, policy) if isinstance(policy, str) else policy
         defaults = defaults_for(policy_class) if isinstance(policy_class, type) else defaults_for(IRRLPolicy)
-        if not _init_setup_model:
-            # SB3's load() builds the object this way, then restores the saved attributes: options that files
-            # written before they existed lack must take the value those files were trained with (off)
-            defaults.update(
-                noise_correlation=0.0,
-                actor_averaging=0.0,
-                residual_penalty=0.0,
-                residual_penalty_mean_rate=0.0,
-                policy_kwargs={},
-            )
+        if not _init_setup_model:  # load(): the options a file saved before they existed lacks were off
+            defaults.update(older_file_defaults())
         learning_rate = defaults["learning_rate"] if learning_rate is None else learning_rate
         actor_learning_rate = defaults["actor_learning_rate"] if actor_learning_rate is None else actor_learning_rate
         ent_coef = defaults["ent_coef"] if ent_coef is None else ent_coef
@@ -251,20 +235,9 @@ class IRRL(RefuseOtherAlgorithmsMixin, OffPolicyAlgorithm):
         self.noise_correlation = checked.noise_correlation
         self.actor_averaging = checked.actor_averaging
         self.log_std_max_final = checked.log_std_max_final
-        # the AR(1) exploration noise of the current episode (learner state: saved, None at episode starts)
-        self.exploration_noise: th.Tensor | None = None
-        #: the generator of the exploration noise (not saved); None: torch's global generator (seeded by ``seed``)
-        self.noise_generator: th.Generator | None = None
         self.td_min_variance = td_min_variance
         self.flush_denormal = flush_denormal
-        self.log_ent_coef: th.Tensor | None = None
-        self.ent_coef_optimizer: th.optim.Optimizer | None = None
-        # Learner state kept across save/load (pickled with the model's data; load() re-runs _setup_model(),
-        # so these live here and not there).
-        self.td_scaler = ScaleTDError(td_min_variance)
-        self.episode_return = 0.0
-        # the running mean of the executed [-1, 1] sample that the residual penalty pulls toward (None: not started)
-        self.residual_mean: th.Tensor | None = None
+        self._init_learner_state(td_min_variance)
         if _init_setup_model:
             self._setup_model()
 
@@ -276,10 +249,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, OffPolicyAlgorithm):
             self.policy_kwargs["averaged_actor"] = True
         super()._setup_model()
         assert isinstance(self.policy, IRRLPolicy), f"IRRL needs an IRRLPolicy, got {type(self.policy)}"
-        average = self.policy.actor_average
-        if self.actor_averaging > 0.0 and average is None:
+        if self.actor_averaging > 0.0 and self.policy.actor_average is None:
             raise ValueError("actor_averaging > 0 needs a policy built with averaged_actor=True")
-        self._average_params = [] if average is None else list(average.parameters())
         self.actor = self.policy.actor
         self.critic = self.policy.critic
         self._log_std_max_start = self.actor.log_std_max
@@ -306,22 +277,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, OffPolicyAlgorithm):
             self.ent_coef_optimizer = self.policy._make_optimizer([self.log_ent_coef], self.ent_coef_lr_schedule(1))  # type: ignore[list-item]
         else:
             self.ent_coef_tensor = th.tensor(init_value, device=self.device)
-
-        self._actor_params = list(self.actor.parameters())
-        self._critic_params = list(self.critic.parameters())
-        # floating observations are fed in the parameters' dtype (float64 learners read float32 spaces)
-        self._obs_float_dtype = th.empty((), dtype=self._actor_params[0].dtype).numpy().dtype
-        self._pending: tuple[PyTorchObs, th.Tensor, th.Tensor] | None = None
-        space = self.observation_space
-        if isinstance(space, spaces.Dict):
-            self._discrete_obs_keys: tuple[str, ...] = tuple(
-                key for key, sub in space.spaces.items() if isinstance(sub, spaces.Discrete)
-            )
-        else:
-            self._discrete_obs_keys = ("",) if isinstance(space, spaces.Discrete) else ()
-        self._steppers: tuple[FastAdamStep, FastAdamStep, FastAdamStep | None] | None = None
+        self._build_step_caches()
         self._reset_log_stats()
-        self._interrupt_requested = False
 
     def _apply_exploration_schedule(self) -> None:
         """Set the actor's upper log-std bound from the progress remaining (``log_std_max_final``)."""
@@ -335,285 +292,6 @@ class IRRL(RefuseOtherAlgorithmsMixin, OffPolicyAlgorithm):
         super()._on_step()
         self._apply_exploration_schedule()
 
-    def _reset_log_stats(self) -> None:
-        self._log_count = 0
-        self._log_actor_loss = 0.0
-        self._log_critic_loss = 0.0
-        self._log_ent_coef = 0.0
-        self._log_ent_coef_loss = 0.0
-        self._log_td_scale = 0.0
-        self._log_abs_residual = 0.0
-
-    def _excluded_save_params(self) -> list[str]:
-        return [
-            *super()._excluded_save_params(),
-            "actor",
-            "critic",
-            "_actor_params",
-            "_critic_params",
-            "_average_params",
-            "_pending",
-            "_steppers",
-            "noise_generator",
-            "_learn_callback",
-            "_discrete_obs_keys",
-        ]
-
-    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
-        state_dicts = ["policy", "actor.optimizer", "critic.optimizer"]
-        if self.ent_coef_optimizer is not None:
-            state_dicts.append("ent_coef_optimizer")
-            return state_dicts, ["log_ent_coef"]
-        return state_dicts, ["ent_coef_tensor"]
-
-    # ---------------------------------------------------------------------------------------------- internals
-    def _obs_to_tensor(self, obs: np.ndarray | dict[str, np.ndarray]) -> PyTorchObs:
-        # A copy: the tensor is saved in the autograd graph until the update, and the array may be reused.
-        dtype = self._obs_float_dtype
-
-        def copy(value: np.ndarray) -> np.ndarray:
-            return np.array(value, dtype=dtype if value.dtype.kind == "f" else None)
-
-        if self.device.type == "cpu":
-            if isinstance(obs, dict):
-                return {key: th.from_numpy(copy(value)) for key, value in obs.items()}
-            return th.from_numpy(copy(obs))
-        if isinstance(obs, dict):
-            return {key: th.from_numpy(copy(value)).to(self.device) for key, value in obs.items()}
-        return th.from_numpy(copy(obs)).to(self.device)
-
-    def _refuse_non_finite(self, value: Any, what: str) -> None:
-        """Raise on NaN/inf in ``value``; the environment then starts afresh at the next ``learn()``."""
-        try:
-            check_finite(value, what, "IRRL", self.num_timesteps)
-        except ValueError:
-            self._last_obs = None  # type: ignore[assignment]
-            self._pending = None
-            raise
-
-    @staticmethod
-    def _cat_obs(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
-        if isinstance(first, dict):
-            assert isinstance(second, dict)
-            return {key: th.cat((first[key], second[key])) for key in first}
-        assert isinstance(second, th.Tensor)
-        return th.cat((first, second))
-
-    def _ent_coef_value(self) -> float:
-        if self.log_ent_coef is not None:
-            return float(th.exp(self.log_ent_coef.detach()).item())
-        return float(self.ent_coef_tensor.item())
-
-    # ------------------------------------------------------------------------------------------- the step
-    def _sample_action(
-        self,
-        learning_starts: int,
-        action_noise: ActionNoise | None = None,
-        n_envs: int = 1,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """
-        Sample the action to execute with gradient tracking and keep the graph for this step's actor update.
-
-        :return: the action in environment units and the ``[-1, 1]`` action stored in the buffer
-        """
-        obs, noise = self._act_inputs()
-        with th.enable_grad():
-            actions, log_prob = self.actor.sample(obs, noise)
-        self._pending = (obs, actions, log_prob)
-        buffer_action = actions.detach().cpu().numpy()
-        return self._executed_action(buffer_action), buffer_action
-
-    def _draw_noise(self) -> th.Tensor:
-        """A standard normal ``(1, action_dim)`` sample in the parameters' dtype from :attr:`noise_generator`."""
-        shape = (1, self.action_space.shape[0])  # type: ignore[index]
-        return th.randn(shape, dtype=self._actor_params[0].dtype, device=self.device, generator=self.noise_generator)
-
-    def _act_inputs(self) -> tuple[PyTorchObs, th.Tensor]:
-        """
-        The inputs of the action to execute: the observation (a checked tensor copy, added first to the input
-        statistics) and the exploration noise (the AR(1) process of ``noise_correlation``, else fresh noise).
-        """
-        assert self._last_obs is not None, "self._last_obs was not set"
-        self._refuse_non_finite(self._last_obs, "observation")
-        obs = self._obs_to_tensor(self._last_obs)  # type: ignore[arg-type]
-        normalizer = self.policy.obs_normalizer
-        if normalizer is not None:  # the statistics include the observation acted on (streaming-drl's order)
-            normalizer.update(obs)
-        noise = self._draw_noise()
-        if self.noise_correlation > 0.0:
-            noise = ar1_noise(self.exploration_noise, noise, self.noise_correlation)
-            self.exploration_noise = noise
-        return obs, noise
-
-    def _executed_action(self, buffer_action: np.ndarray) -> np.ndarray:
-        """:return: the ``[-1, 1]`` sample in environment units (and logged)."""
-        action = self.policy.unscale_action(buffer_action)
-        self._log_abs_residual += float(np.abs(action).mean())  # the residual in environment units
-        return action
-
-    def _latest_transition(self) -> tuple[Any, Any, float, bool, bool]:
-        """
-        Read the latest transition from the buffer of one. With ``buffer_size=1`` every ``add`` writes index 0,
-        so index 0 is exactly the transition just stored (SB3 puts the terminal observation of a finished
-        episode in ``next_observations`` and the time-limit flag in ``timeouts``).
-
-        :return: observation and next observation (numpy, batch of one), reward, terminated, episode ended
-        """
-        buffer = self.replay_buffer
-        assert buffer is not None and buffer.buffer_size == 1
-        # the buffer stores a Discrete observation as (1, 1), the VecEnv (and the policy) use (1,)
-        discrete = self._discrete_obs_keys
-        if isinstance(buffer, DictReplayBuffer):
-            obs_np: Any = {key: value[0] for key, value in buffer.observations.items()}
-            next_np: Any = {key: value[0] for key, value in buffer.next_observations.items()}
-            for key in discrete:
-                obs_np[key], next_np[key] = obs_np[key].reshape(1), next_np[key].reshape(1)
-        else:
-            assert isinstance(buffer, ReplayBuffer)
-            obs_np, next_np = buffer.observations[0], buffer.next_observations[0]
-            if discrete:
-                obs_np, next_np = obs_np.reshape(1), next_np.reshape(1)
-        reward = buffer.rewards[0]
-        done = bool(buffer.dones[0, 0])
-        # a time-limit truncation is not a termination: the update bootstraps
-        terminated = done and not (buffer.handle_timeout_termination and bool(buffer.timeouts[0, 0]))
-        env = self._vec_normalize_env
-        if env is not None:
-            obs_np = buffer._normalize_obs(obs_np, env)
-            next_np = buffer._normalize_obs(next_np, env)
-            reward = buffer._normalize_reward(reward, env)
-        self._refuse_non_finite(reward, "reward")
-        self._refuse_non_finite(next_np, "next observation")
-        return obs_np, next_np, float(reward[0]), terminated, done
-
-    def _executed_sample(self, obs: PyTorchObs, buffer_action: np.ndarray) -> tuple[th.Tensor, th.Tensor]:
-        """
-        Rebuild, with gradient, the reparameterised sample that produced ``buffer_action`` (used only when the
-        step's action was not sampled by :meth:`_sample_action`, e.g. a transition written to the buffer by
-        hand): the noise is recovered from ``atanh(action)``, so the sample equals the executed action up to
-        rounding.
-        """
-        mean, log_std = self.actor.dist_params(obs)
-        action = th.as_tensor(buffer_action, device=self.device).clamp(-1.0 + 1e-6, 1.0 - 1e-6)
-        noise = ((th.atanh(action) - mean) * th.exp(-log_std)).detach()
-        pre_tanh = mean + log_std.exp() * noise
-        return th.tanh(pre_tanh), squashed_gaussian_log_prob(pre_tanh, noise, log_std)
-
-    def _optimizer_steppers(self) -> tuple[FastAdamStep, FastAdamStep, FastAdamStep | None]:
-        steppers = self._steppers
-        if (
-            steppers is None
-            or steppers[0].optimizer is not self.actor.optimizer
-            or steppers[1].optimizer is not self.critic.optimizer
-        ):
-            alpha = None if self.ent_coef_optimizer is None else FastAdamStep(self.ent_coef_optimizer)
-            steppers = (FastAdamStep(self.actor.optimizer), FastAdamStep(self.critic.optimizer), alpha)
-            self._steppers = steppers
-        return steppers
-
-    def train(self, gradient_steps: int, batch_size: int) -> None:
-        """
-        One IRRL update (actor, critic, temperature) on the latest transition.
-
-        :param gradient_steps: ignored (always 1)
-        :param batch_size: ignored (always 1)
-        """
-        pending, self._pending = self._pending, None
-        obs_np, next_obs, reward, discount, sigma = self._update_inputs()
-        if pending is not None:
-            obs, actions, log_prob = pending
-        else:
-            obs = self._obs_to_tensor(obs_np)
-            actions, log_prob = self._executed_sample(obs, self.replay_buffer.actions[0])  # type: ignore[union-attr]
-        actor_step, critic_step, alpha_step = self._optimizer_steppers()
-        params = (self._actor_params, self._critic_params, self._average_params)
-        state = UpdateState(*params, actor_step, critic_step, alpha_step, self.log_ent_coef, self._residual_mean(actions))
-        critic, cat_obs = self.critic, self._cat_obs
-
-        def q_pair(obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor) -> th.Tensor:
-            return critic(cat_obs(obs, next_obs), th.cat((actions, next_actions))).view(1, 2)
-
-        ent_coef = self._ent_coef_value()
-        losses = irrl_update(
-            state,
-            self.actor.sample,
-            q_pair,
-            obs,
-            actions,
-            log_prob,
-            next_obs,
-            self._draw_noise(),
-            reward,
-            discount,
-            sigma,
-            ent_coef,
-            self._learning_rates(),
-            self.target_entropy,  # type: ignore[arg-type]
-            self.residual_penalty,
-            self.actor_averaging,
-            self._n_updates < self.critic_burn_in,
-            self.residual_penalty_mean_rate,
-        )
-        self._record_update(losses, ent_coef, sigma)
-
-    def _residual_mean(self, actions: th.Tensor) -> th.Tensor | None:
-        """The running mean of the executed sample the penalty pulls toward (zeros at the start), or None."""
-        if self.residual_penalty_mean_rate == 0.0:
-            return None
-        mean = self.residual_mean
-        if mean is None or mean.dtype != actions.dtype or mean.shape != actions.shape:
-            mean = th.zeros_like(actions.detach()) if mean is None else mean.to(actions.dtype).reshape(actions.shape)
-            self.residual_mean = mean
-        return mean
-
-    def _update_inputs(self) -> tuple[Any, PyTorchObs, float, float, float]:
-        """
-        Read the latest transition and feed the TD-error scale (paper, Algorithm 2: G is the undiscounted return
-        since the episode started); at an episode end the return and the exploration noise restart.
-
-        :return: the observation (numpy), the next observation (tensor), reward, discount and ``sigma_delta``
-        """
-        obs_np, next_np, reward, terminated, done = self._latest_transition()
-        sigma, self.episode_return = td_scale_step(self.td_scaler, reward, self.gamma, terminated, self.episode_return)
-        if done:
-            self.episode_return = 0.0
-            self.exploration_noise = None
-        return obs_np, self._obs_to_tensor(next_np), reward, 0.0 if terminated else self.gamma, sigma
-
-    def _learning_rates(self) -> tuple[float, float, float]:
-        """The actor, critic and temperature learning rates at the current progress."""
-        progress = self._current_progress_remaining
-        return self.actor_lr_schedule(progress), self.lr_schedule(progress), self.ent_coef_lr_schedule(progress)
-
-    def _record_update(self, losses: UpdateLosses, ent_coef: float, sigma: float) -> None:
-        """Count the update and add its statistics to the logs (raise a deferred Ctrl-C)."""
-        self._n_updates += 1
-        self._log_count += 1
-        self._log_actor_loss += losses.actor_loss  # type: ignore[assignment]
-        self._log_critic_loss += losses.critic_loss  # type: ignore[assignment]
-        self._log_ent_coef += ent_coef
-        self._log_ent_coef_loss += losses.ent_coef_loss  # type: ignore[assignment]
-        self._log_td_scale += sigma
-        if self._interrupt_requested:
-            raise KeyboardInterrupt
-
-    # ------------------------------------------------------------------------------------------------ logging
-    def dump_logs(self) -> None:
-        """Record the means of the per-step training statistics since the last dump, then write the logs."""
-        count = self._log_count
-        if count > 0:
-            self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
-            self.logger.record("train/actor_loss", self._log_actor_loss / count)
-            self.logger.record("train/critic_loss", self._log_critic_loss / count)
-            self.logger.record("train/ent_coef", self._log_ent_coef / count)
-            if self.ent_coef_optimizer is not None:
-                self.logger.record("train/ent_coef_loss", self._log_ent_coef_loss / count)
-            self.logger.record("train/td_scale", self._log_td_scale / count)
-            self.logger.record("train/mean_abs_residual", self._log_abs_residual / count)
-            self.logger.record("train/learning_rate", self.lr_schedule(self._current_progress_remaining))
-            self._reset_log_stats()
-        super().dump_logs()
-
     # ------------------------------------------------------------------------------------------------ learning
     def _setup_learn(
         self,
@@ -623,9 +301,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, OffPolicyAlgorithm):
         tb_log_name: str = "run",
         progress_bar: bool = False,
     ) -> tuple[int, BaseCallback]:
-        if reset_num_timesteps or self._last_obs is None:
-            self.episode_return = 0.0  # the environment is reset: a new episode starts
-            self.exploration_noise = None
+        if reset_num_timesteps or self._last_obs is None:  # the environment is reset
+            self._start_episode()
         require_env(self)
         self._pending = None
         if progress_bar and total_timesteps >= CONTINUAL_TIMESTEPS:  # no budget: a running count, no total
@@ -633,7 +310,7 @@ class IRRL(RefuseOtherAlgorithmsMixin, OffPolicyAlgorithm):
         total_timesteps, callback = super()._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
-        self._learn_callback: BaseCallback | None = callback
+        self._learn_callback = callback
         self._apply_exploration_schedule()
         return total_timesteps, callback
 
