@@ -2,6 +2,7 @@
 tests): bad data refused, save/load, parameters, policies, determinism, callbacks, observation spaces, logging."""
 
 import math
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +26,9 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_irrl import IRRL, StreamAC
+from sb3_irrl.algorithms.irrl import step as irrl_step
 from sb3_irrl.algorithms.stock import ZooPPO, ZooSAC, ZooTD3
+from sb3_irrl.common.finite import check_finite
 
 BAD_STEP = 27  # inside the second 20-step episode: an ordinary step, after some updates
 
@@ -85,6 +88,67 @@ def test_non_finite_first_observation_is_refused(algo: type[BaseAlgorithm]) -> N
     with pytest.raises(ValueError, match=rf"^{algo.__name__}: the observation at step 0 is not finite"):
         model.learn(10)
     assert_same_state(before, learner_state(model))
+
+
+class NaNSecondReset(BadData):
+    """Every observation as the environment gives it, but the one of the second ``reset()`` is NaN."""
+
+    resets = 0
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict]:
+        obs, info = self.env.reset(**kwargs)
+        self.resets += 1
+        return (np.full_like(obs, np.nan) if self.resets == 2 else obs), info
+
+
+class SnapshotBeforeActing(BaseCallback):
+    """Record :func:`learner_state` before the action that follows environment step ``step``."""
+
+    def __init__(self, step: int) -> None:
+        super().__init__()
+        self.step = step
+        self.state: dict[str, Any] | None = None
+
+    def _on_rollout_start(self) -> None:
+        if self.num_timesteps == self.step:
+            self.state = learner_state(self.model)
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def test_irrl_refuses_a_non_finite_observation_after_an_episode_end() -> None:
+    """The observation a new episode starts with is no transition's next observation: acting checks it."""
+    env = NaNSecondReset(pendulum(), "reward", 0.0, at_step=-1)
+    model = IRRL("MlpPolicy", env, seed=0, policy_kwargs={"net_arch": [8, 8], "normalize_inputs": True}, device="cpu")
+    snapshot = SnapshotBeforeActing(20)
+    with pytest.raises(ValueError, match=r"^IRRL: the observation at step 20 is not finite"):
+        model.learn(60, callback=snapshot)
+    assert model._n_updates == 20  # the first episode's transitions, all finite, were learned from
+    assert snapshot.state is not None
+    assert_same_state(snapshot.state, learner_state(model))  # the input statistics included
+    model.learn(10)
+    assert model._n_updates == 30 and all_finite(learner_state(model))
+
+
+def test_irrl_checks_each_observation_and_reward_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The update checks the next observation; acting checks only the first one of learn() and reset ones."""
+    checked: list[tuple[str, int]] = []
+
+    def counted_check(value: Any, what: str, algorithm: str, step: int) -> None:
+        checked.append((what, step))
+        check_finite(value, what, algorithm, step)
+
+    monkeypatch.setattr(irrl_step, "check_finite", counted_check)
+    model = make_model(IRRL, pendulum())  # 20-step episodes
+    model.learn(45)
+    assert model._n_updates == 45
+    assert Counter(what for what, _ in checked) == {"reward": 45, "next observation": 45, "observation": 3}
+    assert [step for what, step in checked if what == "observation"] == [0, 20, 40]
+    checked.clear()
+    model.learn(5, reset_num_timesteps=False)  # a new learn() checks the observation it starts from again
+    assert [step for what, step in checked if what == "observation"] == [45]
+    assert len(checked) == 11
 
 
 # ------------------------------------------------------------------------------------------------ save/load

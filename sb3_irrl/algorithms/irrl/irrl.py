@@ -305,6 +305,7 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
             self._start_episode()
         require_env(self)
         self._pending = None
+        self._checked_obs = None  # the observation acted on first is checked (it may come from a reset or a load)
         if progress_bar and total_timesteps >= CONTINUAL_TIMESTEPS:  # no budget: a running count, no total
             callback, progress_bar = add_progress_bar(callback), False
         total_timesteps, callback = super()._setup_learn(

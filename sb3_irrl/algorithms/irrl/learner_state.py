@@ -48,8 +48,8 @@ class IRRLStateMixin(OffPolicyAlgorithm):
       actor and the input statistics), the actor's and the critic's optimizers, and the learned temperature with
       its optimizer or the fixed temperature.
     * Rebuilt by ``_setup_model()``, never saved (:meth:`_excluded_save_params`): the parameter lists, the fused
-      Adam steppers, the actor graph kept from acting to the update and the noise generator
-      (:meth:`_build_step_caches`).
+      Adam steppers, the actor graph kept from acting to the update, the noise generator and the observation
+      already checked for NaN/inf (:meth:`_build_step_caches`).
     """
 
     policy: IRRLPolicy
@@ -82,6 +82,7 @@ class IRRLStateMixin(OffPolicyAlgorithm):
     _pending: tuple[PyTorchObs, th.Tensor, th.Tensor] | None
     _discrete_obs_keys: tuple[str, ...]
     _steppers: tuple[FastAdamStep, FastAdamStep, FastAdamStep | None] | None
+    _checked_obs: Any
     _learn_callback: BaseCallback | None
     _interrupt_requested: bool
 
@@ -111,6 +112,7 @@ class IRRLStateMixin(OffPolicyAlgorithm):
         else:
             self._discrete_obs_keys = ("",) if isinstance(space, spaces.Discrete) else ()
         self._steppers = None
+        self._checked_obs = None
         self._interrupt_requested = False
 
     def _start_episode(self) -> None:
@@ -131,6 +133,7 @@ class IRRLStateMixin(OffPolicyAlgorithm):
             "noise_generator",
             "_learn_callback",
             "_discrete_obs_keys",
+            "_checked_obs",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:

@@ -25,7 +25,9 @@ class IRRLStepMixin(IRRLStateMixin):
     :func:`~sb3_irrl.algorithms.irrl.functional.irrl_update`, and :meth:`_record_update` adds the update's
     statistics to the logs that :meth:`dump_logs` writes.
 
-    Observations and rewards are checked for NaN/inf before any learner state changes (:meth:`_refuse_non_finite`).
+    Each observation and reward is checked for NaN/inf once, before any learner state changes: the update checks
+    the reward and the next observation, which is the observation the next step acts on unless the episode ended;
+    acting checks only an observation no update has checked (the first of a ``learn()``, a reset observation).
     """
 
     # ------------------------------------------------------------------------------------------------ acting
@@ -53,7 +55,8 @@ class IRRLStepMixin(IRRLStateMixin):
         statistics) and the exploration noise (the AR(1) process of ``noise_correlation``, else fresh noise).
         """
         assert self._last_obs is not None, "self._last_obs was not set"
-        self._refuse_non_finite(self._last_obs, "observation")
+        if self._last_obs is not self._checked_obs:  # else the last update checked it (:meth:`_latest_transition`)
+            self._refuse_non_finite(self._last_obs, "observation")
         obs = self._obs_to_tensor(self._last_obs)  # type: ignore[arg-type]
         normalizer = self.policy.obs_normalizer
         if normalizer is not None:  # the statistics include the observation acted on (streaming-drl's order)
@@ -167,6 +170,10 @@ class IRRLStepMixin(IRRLStateMixin):
             reward = buffer._normalize_reward(reward, env)
         self._refuse_non_finite(reward, "reward")
         self._refuse_non_finite(next_np, "next observation")
+        # Within learn() this transition was stored by the step just taken, so its next observation is the one the
+        # next step acts on (normalised alike), unless the episode ended (then that is the reset observation):
+        # checked once, here. _setup_learn() clears the mark, so a learn() checks its first observation.
+        self._checked_obs = None if done else self._last_obs
         return obs_np, next_np, float(reward[0]), terminated, done
 
     def _executed_sample(self, obs: PyTorchObs, buffer_action: np.ndarray) -> tuple[th.Tensor, th.Tensor]:
