@@ -101,20 +101,12 @@ class NaNSecondReset(BadData):
         return (np.full_like(obs, np.nan) if self.resets == 2 else obs), info
 
 
-class SnapshotBeforeActing(BaseCallback):
-    """Record :func:`learner_state` before the action that follows environment step ``step``."""
-
-    def __init__(self, step: int) -> None:
-        super().__init__()
-        self.step = step
-        self.state: dict[str, Any] | None = None
+class SnapshotBeforeActing(SnapshotAt):
+    """Record :func:`learner_state` before the action that follows environment step ``step`` (after its update)."""
 
     def _on_rollout_start(self) -> None:
         if self.num_timesteps == self.step:
             self.state = learner_state(self.model)
-
-    def _on_step(self) -> bool:
-        return True
 
 
 def test_irrl_refuses_a_non_finite_observation_after_an_episode_end() -> None:

@@ -1,6 +1,5 @@
 """What an IRRL learner keeps from one step to the next, and which of it a saved model holds."""
 
-import copy
 from typing import Any
 
 import numpy as np
@@ -17,22 +16,17 @@ from sb3_irrl.common.td_scaling import ScaleTDError
 
 __all__ = ["IRRLStateMixin", "older_file_defaults"]
 
-#: Options that a file saved before they existed lacks, at the value it was trained with (off).
-_OLDER_FILE_DEFAULTS: dict[str, Any] = {
-    "noise_correlation": 0.0,
-    "actor_averaging": 0.0,
-    "residual_penalty": 0.0,
-    "residual_penalty_mean_rate": 0.0,
-    "policy_kwargs": {},
-}
+#: Options added after the first saved models: a file saved before an option existed lacks it.
+_LATER_OPTIONS = ("noise_correlation", "actor_averaging", "residual_penalty", "residual_penalty_mean_rate")
 
 
 def older_file_defaults() -> dict[str, Any]:
     """
-    :return: the values that ``load()`` gives the options a file saved before they existed lacks (a fresh copy;
-        SB3's ``load()`` builds the model with ``_init_setup_model=False``, then restores the saved attributes)
+    :return: the values that ``load()`` gives the options a file saved before they existed lacks: off, as that
+        file was trained (SB3's ``load()`` builds the model with ``_init_setup_model=False``, then restores the
+        saved attributes); a fresh dict
     """
-    return copy.deepcopy(_OLDER_FILE_DEFAULTS)
+    return {**dict.fromkeys(_LATER_OPTIONS, 0.0), "policy_kwargs": {}}
 
 
 class IRRLStateMixin(OffPolicyAlgorithm):

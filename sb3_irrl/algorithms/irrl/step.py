@@ -13,6 +13,7 @@ from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
 from sb3_irrl.algorithms.irrl.functional import UpdateLosses, UpdateState, ar1_noise, irrl_update, td_scale_step
 from sb3_irrl.algorithms.irrl.learner_state import IRRLStateMixin
 from sb3_irrl.common.finite import check_finite
+from sb3_irrl.common.observations import cat_obs
 
 __all__ = ["IRRLStepMixin"]
 
@@ -222,13 +223,7 @@ class IRRLStepMixin(IRRLStateMixin):
             return float(th.exp(self.log_ent_coef.detach()).item())
         return float(self.ent_coef_tensor.item())
 
-    @staticmethod
-    def _cat_obs(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
-        if isinstance(first, dict):
-            assert isinstance(second, dict)
-            return {key: th.cat((first[key], second[key])) for key in first}
-        assert isinstance(second, th.Tensor)
-        return th.cat((first, second))
+    _cat_obs = staticmethod(cat_obs)  # s and s' in one critic forward pass (also BatchedIRRL's)
 
     def _obs_to_tensor(self, obs: np.ndarray | dict[str, np.ndarray]) -> PyTorchObs:
         # A copy: the tensor is saved in the autograd graph until the update, and the array may be reused.

@@ -25,6 +25,7 @@ from sb3_irrl.algorithms.stream_ac.policies import (
 )
 from sb3_irrl.common.finite import check_finite, require_env
 from sb3_irrl.common.obgd import ObGD
+from sb3_irrl.common.observations import cat_obs
 from sb3_irrl.common.saved_model import RefuseOtherAlgorithmsMixin
 from sb3_irrl.common.single_env import check_single_env
 
@@ -38,14 +39,6 @@ def _batched(obs: Any) -> Any:
     if isinstance(obs, dict):
         return {key: np.asarray(value)[None] for key, value in obs.items()}
     return np.asarray(obs)[None]
-
-
-def _cat_obs(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
-    if isinstance(first, dict):
-        assert isinstance(second, dict)
-        return {key: th.cat((first[key], second[key])) for key in first}
-    assert isinstance(second, th.Tensor)
-    return th.cat((first, second))
 
 
 class StreamAC(RefuseOtherAlgorithmsMixin, BaseAlgorithm):
@@ -277,7 +270,7 @@ class StreamAC(RefuseOtherAlgorithmsMixin, BaseAlgorithm):
         :param bootstrap: Whether ``V(s')`` enters the target.
         :param reset: Zero the traces after the update (end of an episode).
         """
-        values = self.policy.value(_cat_obs(norm_obs, next_norm_obs))  # V(s), V(s') in one forward pass
+        values = self.policy.value(cat_obs(norm_obs, next_norm_obs))  # V(s), V(s') in one forward pass
         v_s = values[0, 0]
         v_s_value, v_next_value = values.detach().view(-1).tolist()
         delta = reward + (self.gamma * v_next_value if bootstrap else 0.0) - v_s_value
