@@ -41,9 +41,9 @@ class IRRLStateMixin(OffPolicyAlgorithm):
     * Saved as state dicts and torch variables (:meth:`_get_torch_save_params`): the policy (with the averaged
       actor and the input statistics), the actor's and the critic's optimizers, and the learned temperature with
       its optimizer or the fixed temperature.
-    * Rebuilt by ``_setup_model()``, never saved (:meth:`_excluded_save_params`): the parameter lists, the fused
-      Adam steppers, the actor graph kept from acting to the update, the noise generator and the observation
-      already checked for NaN/inf (:meth:`_build_step_caches`).
+    * Never saved (:meth:`_excluded_save_params`): the parameter lists, the fused Adam steppers, the actor graph
+      kept from acting to the update and the observation already checked for NaN/inf, which ``_setup_model()``
+      rebuilds (:meth:`_build_step_caches`), and the noise generator (None after a load: torch's global one).
     """
 
     policy: IRRLPolicy
