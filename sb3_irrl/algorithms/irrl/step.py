@@ -217,7 +217,7 @@ class IRRLStepMixin(IRRLStateMixin):
         progress = self._current_progress_remaining
         return self.actor_lr_schedule(progress), self.lr_schedule(progress), self.ent_coef_lr_schedule(progress)
 
-    # ------------------------------------------------------------------------------------------------ helpers
+    # ------------------------------------------------------------------------------------ conversions, checks
     def _ent_coef_value(self) -> float:
         if self.log_ent_coef is not None:
             return float(th.exp(self.log_ent_coef.detach()).item())
