@@ -11,6 +11,12 @@ independently) and runs their update through the same function as :meth:`IRRL.tr
 
 Built from the same seeds, ``BatchedIRRL.from_seeds(make_model, seeds)`` reproduces ``make_model(seed).learn(n)``
 for every seed (up to the rounding of batched matrix products; to 1e-9 in float64, pinned by a test).
+
+Every learner stops on its own, as its separate run would: when it reaches its step budget, or at the step its
+callback returns False (that step is not learned from, as in SB3). The others go on; the batch is restacked over
+the learners still learning. Learners may be at different step and update counts (e.g. restored from checkpoints
+written at different times) and follow their own learning-rate schedules: Adam steps every learner's slices with
+its own learning rate and bias corrections (:class:`~sb3_irrl.algorithms.irrl.fast_adam.FastAdamStep`).
 """
 
 import copy
@@ -25,6 +31,7 @@ from stable_baselines3.common.type_aliases import MaybeCallback, PyTorchObs
 from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
 from sb3_irrl.algorithms.irrl.functional import StackedModule, UpdateLosses, UpdateState, irrl_update
 from sb3_irrl.algorithms.irrl.irrl import CONTINUAL_TIMESTEPS, IRRL
+from sb3_irrl.common.interrupt import defer_sigint
 from sb3_irrl.common.normalization import InputNormalizer
 
 __all__ = ["BatchedIRRL"]
@@ -65,35 +72,40 @@ def _normalizer_buffer_names(module: th.nn.Module) -> list[str]:
 
 def _stacked_optimizer(
     optimizers: Sequence[th.optim.Optimizer], params: list[th.Tensor], stack: Callable[[int, list[th.Tensor]], th.Tensor]
-) -> th.optim.Optimizer:
+) -> FastAdamStep:
     """
     One optimizer of the same class and settings over the stacked parameters, its state stacked from the learners'.
 
     :param optimizers: the learners' optimizers
     :param params: the stacked parameters (the optimizers' order)
     :param stack: stacks the learners' tensors of parameter ``i`` in the layout of ``params[i]``
+    :return: its stepper; every learner keeps its step count (an optimizer that has not stepped: 0, zero moments)
     """
     first = optimizers[0]
     if len(first.param_groups) != 1:
         raise ValueError("BatchedIRRL needs optimizers with one parameter group")
     settings = {key: value for key, value in first.param_groups[0].items() if key not in ("params", "initial_lr")}
     stacked = type(first)(params, **settings)
+    counts = [0.0] * len(optimizers)
     for i, param in enumerate(params):
-        states = [opt.state[opt.param_groups[0]["params"][i]] for opt in optimizers]
+        own = [opt.param_groups[0]["params"][i] for opt in optimizers]
+        states = [opt.state[p] for opt, p in zip(optimizers, own, strict=True)]
         if all(len(state) == 0 for state in states):
             continue
-        if any(len(state) == 0 for state in states):
-            raise ValueError("BatchedIRRL: some learners' optimizers have stepped and others not")
+        if any(len(state) == 0 for state in states) and type(first) is not th.optim.Adam:
+            raise ValueError(f"BatchedIRRL: some learners' {type(first).__name__} optimizers have stepped and others not")
+        template = next(state for state in states if len(state) > 0)
         entry: dict[str, Any] = {}
-        for key, value in states[0].items():
+        for key, value in template.items():
             if key == "step":
-                if any(float(state["step"]) != float(value) for state in states):
-                    raise ValueError("BatchedIRRL needs learners that have done the same number of optimizer steps")
-                entry[key] = value.clone()
-            else:
-                entry[key] = stack(i, [state[key] for state in states])
+                counts = [float(state["step"]) if state else 0.0 for state in states]
+                entry[key] = th.full_like(value, counts[0])
+            else:  # Adam's moments start at zero
+                tensors = [state[key] if state else th.zeros_like(p.detach()) for state, p in zip(states, own, strict=True)]
+                entry[key] = stack(i, tensors)
         stacked.state[param] = entry
-    return stacked
+    shared = all(count == counts[0] for count in counts)
+    return FastAdamStep(stacked, None if shared else counts)
 
 
 class BatchedIRRL:
@@ -107,11 +119,11 @@ class BatchedIRRL:
     :meth:`to_irrl` / :meth:`save` sync before handing a learner out. A callback that reads a learner's networks
     during :meth:`learn` (e.g. an evaluation) must call :meth:`sync` first.
 
-    The learners must share the architecture, the learning-rate schedules (read from the first learner; all
-    learners have done the same number of steps) and the options in ``_SHARED_OPTIONS``; their discount factors
-    and seeds may differ. CPU only.
+    The learners must share the architecture and the options in ``_SHARED_OPTIONS``; their discount factors,
+    seeds, learning rates, step counts and progress may differ (the actor's scheduled standard-deviation bounds
+    are read from the first learner still learning). CPU only.
 
-    :param learners: the learners (each with its own environment), all at the same step count
+    :param learners: the learners (each with its own environment)
     :param generators: one noise generator per learner (None: each keeps its :attr:`IRRL.noise_generator`, or
         torch's global one)
     """
@@ -131,13 +143,14 @@ class BatchedIRRL:
                     raise ValueError(f"BatchedIRRL needs learners with the same {option}")
             if (learner.log_ent_coef is None) != (first.log_ent_coef is None):
                 raise ValueError("BatchedIRRL needs learners that all learn, or all fix, the temperature")
-            if learner.num_timesteps != first.num_timesteps or learner._n_updates != first._n_updates:
-                raise ValueError("BatchedIRRL needs learners at the same step count")
         if generators is not None:
             if len(generators) != len(self.learners):
                 raise ValueError(f"{len(generators)} generators for {len(self.learners)} learners")
             for learner, generator in zip(self.learners, generators, strict=True):
                 learner.noise_generator = generator
+        #: the learners stacked now (indices into :attr:`learners`): those still learning
+        self._members = list(range(len(self.learners)))
+        self._interrupted = False
         self._build()
 
     @classmethod
@@ -166,8 +179,9 @@ class BatchedIRRL:
 
     # ------------------------------------------------------------------------------------------------ state
     def _build(self) -> None:
-        """Stack the learners' parameters, optimizer states and temperatures."""
-        learners, first = self.learners, self.learners[0]
+        """Stack the parameters, optimizer states and temperatures of the learners in :attr:`_members`."""
+        learners = [self.learners[i] for i in self._members]
+        first = learners[0]
         actor_template, critic_template = copy.deepcopy(first.actor), copy.deepcopy(first.critic)
         for template in (actor_template, critic_template):
             template.train(False)  # SB3's rollouts put the policy in evaluation mode, as IRRL learns
@@ -198,33 +212,43 @@ class BatchedIRRL:
         alpha_step = None
         if first.log_ent_coef is not None:
             self._log_ent_coef = th.stack([m.log_ent_coef.detach() for m in learners]).requires_grad_(True)  # type: ignore[union-attr]
-            alpha_opt = _stacked_optimizer(
+            alpha_step = _stacked_optimizer(
                 [m.ent_coef_optimizer for m in learners],  # type: ignore[misc]
                 [self._log_ent_coef],
                 lambda i, tensors: th.stack(tensors),
             )
-            alpha_step = FastAdamStep(alpha_opt)
         else:
             self._fixed_ent_coef = th.tensor([float(m.ent_coef_tensor.item()) for m in learners], dtype=th.float64)
-        actor_opt = _stacked_optimizer([m.actor.optimizer for m in learners], self._actor.params, self._actor.stack)
-        critic_opt = _stacked_optimizer([m.critic.optimizer for m in learners], self._critic.params, self._critic.stack)
+        actor_step = _stacked_optimizer([m.actor.optimizer for m in learners], self._actor.params, self._actor.stack)
+        critic_step = _stacked_optimizer([m.critic.optimizer for m in learners], self._critic.params, self._critic.stack)
         self._state = UpdateState(
             self._actor.params,
             self._critic.params,
             self._average,
-            FastAdamStep(actor_opt),
-            FastAdamStep(critic_opt),
+            actor_step,
+            critic_step,
             alpha_step,
             self._log_ent_coef,
             self._residual_mean,
         )
         self._pending: tuple[PyTorchObs, th.Tensor, th.Tensor] | None = None
 
+    @property
+    def _stacked(self) -> list[IRRL]:
+        """The learners in the stacks, in stack order."""
+        return [self.learners[i] for i in self._members]
+
     @th.no_grad()
-    def sync(self) -> None:
-        """Write the stacked parameters, optimizer states and temperatures back into the learners."""
+    def sync(self, positions: Sequence[int] | None = None) -> None:
+        """
+        Write the stacked parameters, optimizer states and temperatures back into the learners.
+
+        :param positions: the stack positions to write (None: every learner in the stacks)
+        """
         state = self._state
-        for k, learner in enumerate(self.learners):
+        members = self._stacked
+        for k in range(len(members)) if positions is None else positions:
+            learner = members[k]
             actor, critic = self._actor, self._critic
             for i, (stacked, param) in enumerate(zip(actor.params, learner._actor_params, strict=True)):
                 param.copy_(actor.unstack(i, stacked, k))
@@ -244,7 +268,7 @@ class BatchedIRRL:
                     entry = step.optimizer.state.get(stacked_param)
                     if entry:
                         optimizer.state[param] = {
-                            key: value.clone()
+                            key: th.full_like(value, step.learner_step(k))
                             if key == "step"
                             else unstack(i, value, k).clone(memory_format=th.contiguous_format)
                             for key, value in entry.items()
@@ -253,6 +277,15 @@ class BatchedIRRL:
                 learner.log_ent_coef.copy_(self._log_ent_coef[k])  # type: ignore[union-attr]
             if self._residual_mean is not None:
                 learner.residual_mean = self._residual_mean[k].clone()
+
+    def sync_learner(self, k: int) -> None:
+        """
+        Write learner ``k``'s stacked state back into it (e.g. before a callback evaluates it during :meth:`learn`).
+
+        :param k: the learner's index (a learner not in the stacks any more is synchronised already)
+        """
+        if k in self._members:
+            self.sync([self._members.index(k)])
 
     def to_irrl(self, k: int) -> IRRL:
         """
@@ -276,20 +309,20 @@ class BatchedIRRL:
         """Copy every learner's input statistics (updated in place on acting) into the stacked buffers."""
         if not self._normalizer_keys:
             return
-        normalizers = [learner.policy.obs_normalizer for learner in self.learners]
+        normalizers = [learner.policy.obs_normalizer for learner in self._stacked]
         for name, stacked in zip(self._normalizer_keys, self._actor.buffers, strict=True):
             th.stack([normalizer._buffers[name] for normalizer in normalizers], out=stacked)  # type: ignore[union-attr,misc]
 
     def _refresh_template(self) -> None:
         """The actor attributes that schedules change (the learners share the progress, so the first one's)."""
-        template, actor = self._actor.template, self.learners[0].actor
+        template, actor = self._actor.template, self._stacked[0].actor
         for name in _SCHEDULED_ACTOR_ATTRIBUTES:
             setattr(template, name, getattr(actor, name))
 
     def _act(self) -> tuple[list[np.ndarray], np.ndarray]:
         """Every learner's action (IRRL's ``_sample_action``, the actor's forward pass batched)."""
         self._refresh_template()
-        inputs = [learner._act_inputs() for learner in self.learners]
+        inputs = [learner._act_inputs() for learner in self._stacked]
         self._refresh_normalizers()
         obs = _stack_obs([obs for obs, _ in inputs])
         noise = th.stack([noise for _, noise in inputs])
@@ -298,7 +331,7 @@ class BatchedIRRL:
         actions, log_prob = cast(tuple[th.Tensor, th.Tensor], sampled)
         self._pending = (obs, actions, log_prob)
         buffer_actions = actions.detach().cpu().numpy()
-        env_actions = [learner._executed_action(buffer_actions[k]) for k, learner in enumerate(self.learners)]
+        env_actions = [learner._executed_action(buffer_actions[k]) for k, learner in enumerate(self._stacked)]
         return env_actions, buffer_actions
 
     def _ent_coef(self) -> th.Tensor:
@@ -306,16 +339,37 @@ class BatchedIRRL:
             return self._log_ent_coef.detach().exp().view(-1).to(th.float64)
         return self._fixed_ent_coef
 
-    def _train(self) -> None:
-        """One IRRL update of every learner (IRRL's ``train``, the networks batched)."""
+    def _train(self, learning: Sequence[bool]) -> None:
+        """
+        One IRRL update of every stacked learner (IRRL's ``train``, the networks batched).
+
+        :param learning: per stack position, whether that learner learns from this step; one that does not (it
+            stopped on this step) has no side effect here and its slices of the update are discarded when it leaves
+        """
         assert self._pending is not None
         (obs, actions, log_prob), self._pending = self._pending, None
         self._refresh_template()  # the bootstrap sample reads the bounds after this step's schedules
-        learners, first = self.learners, self.learners[0]
-        inputs = [learner._update_inputs() for learner in learners]
-        next_obs = _stack_obs([item[1] for item in inputs])
-        reward, discount, sigma = (th.tensor([item[i] for item in inputs], dtype=th.float64) for i in (2, 3, 4))
-        next_noise = th.stack([learner._draw_noise() for learner in learners])
+        learners = self._stacked
+        burn_in = {learner._n_updates < learner.critic_burn_in for learner, on in zip(learners, learning, strict=True) if on}
+        if len(burn_in) > 1:
+            raise ValueError(
+                "BatchedIRRL: some learners are in their critic burn-in and others not (different update counts); "
+                "learn them separately until every one has passed critic_burn_in"
+            )
+        inputs = [learner._update_inputs() if on else None for learner, on in zip(learners, learning, strict=True)]
+        if all(learning):
+            next_obs = _stack_obs([item[1] for item in inputs])  # type: ignore[index]
+            next_noise = th.stack([learner._draw_noise() for learner in learners])
+            values = [item[2:] for item in inputs]  # type: ignore[index]
+        else:  # a stopped learner's slot gets its own observation and no reward: its update is not kept
+            next_obs = _stack_obs([item[1] if item is not None else _select(obs, k) for k, item in enumerate(inputs)])
+            noises = [learner._draw_noise() if on else None for learner, on in zip(learners, learning, strict=True)]
+            like = next(noise for noise in noises if noise is not None)
+            next_noise = th.stack([th.zeros_like(like) if noise is None else noise for noise in noises])
+            values = [item[2:] if item is not None else (0.0, 0.0, 1.0) for item in inputs]
+        reward, discount, sigma = (th.tensor([value[i] for value in values], dtype=th.float64) for i in range(3))
+        rates = [learner._learning_rates() for learner in learners]
+        learning_rates = tuple(th.tensor([rate[i] for rate in rates], dtype=th.float64) for i in range(3))
         actor, critic = self._actor, self._critic
         actor_template, critic_template, cat_obs = actor.template, critic.template, IRRL._cat_obs
 
@@ -328,6 +382,7 @@ class BatchedIRRL:
         def q_pair(obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor) -> th.Tensor:
             return critic.call(q_one, obs, actions, next_obs, next_actions)  # type: ignore[return-value]
 
+        first = learners[0]
         ent_coef = self._ent_coef()
         losses = irrl_update(
             self._state,
@@ -342,27 +397,31 @@ class BatchedIRRL:
             discount,
             sigma,
             ent_coef,
-            first._learning_rates(),
+            learning_rates,  # type: ignore[arg-type]
             first.target_entropy,  # type: ignore[arg-type]
             first.residual_penalty,
             first.actor_averaging,
-            first._n_updates < first.critic_burn_in,
+            burn_in.pop() if burn_in else True,
             first.residual_penalty_mean_rate,
         )
         columns = [value.tolist() for value in losses]  # type: ignore[union-attr]
         ent_coefs, sigmas = ent_coef.tolist(), sigma.tolist()
         for k, learner in enumerate(learners):
-            learner._record_update(UpdateLosses(columns[0][k], columns[1][k], columns[2][k]), ent_coefs[k], sigmas[k])
+            if learning[k]:
+                learner._record_update(UpdateLosses(columns[0][k], columns[1][k], columns[2][k]), ent_coefs[k], sigmas[k])
 
-    def _step(self, callbacks: Sequence[BaseCallback], log_interval: int | None) -> bool:
+    def _step(self, callbacks: Sequence[BaseCallback], log_interval: int | None) -> list[int]:
         """
-        One lockstep step: act, step every environment, record (SB3's ``collect_rollouts`` for one step), update.
+        One lockstep step of the stacked learners: act, step every environment, record (SB3's ``collect_rollouts``
+        for one step), update.
 
-        :return: False when a callback stopped learning (then no learner updates on this step)
+        :param callbacks: the stacked learners' callbacks (stack order)
+        :return: the stack positions of the learners whose callback stopped learning on this step: SB3 ends their
+            step there (no bookkeeping, no update); they are synchronised before the update
         """
         env_actions, buffer_actions = self._act()
-        continue_training = True
-        for k, (learner, callback) in enumerate(zip(self.learners, callbacks, strict=True)):
+        stopped = []
+        for k, (learner, callback) in enumerate(zip(self._stacked, callbacks, strict=True)):
             callback.on_rollout_start()
             assert learner.env is not None and learner.replay_buffer is not None
             new_obs, rewards, dones, infos = learner.env.step(env_actions[k])
@@ -370,7 +429,8 @@ class BatchedIRRL:
             step_locals = {"actions": env_actions[k], "new_obs": new_obs, "rewards": rewards, "dones": dones, "infos": infos}
             callback.update_locals(step_locals)
             if not callback.on_step():
-                continue_training = False
+                stopped.append(k)
+                continue
             learner._update_info_buffer(infos, dones)
             learner._store_transition(learner.replay_buffer, buffer_actions[k], new_obs, rewards, dones, infos)  # type: ignore[arg-type]
             learner._update_current_progress_remaining(learner.num_timesteps, learner._total_timesteps)
@@ -381,11 +441,34 @@ class BatchedIRRL:
                     if log_interval is not None and learner._episode_num % log_interval == 0:
                         learner.dump_logs()
             callback.on_rollout_end()
-        if not continue_training:
+        if len(stopped) == len(callbacks):
             self._pending = None
-            return False
-        self._train()
-        return True
+            return stopped
+        if stopped:
+            self.sync(stopped)  # their state before this step's update, which they do not learn from
+        self._train([k not in stopped for k in range(len(callbacks))])
+        return stopped
+
+    def _leave(self, positions: Sequence[int], synced: bool) -> None:
+        """
+        Take the learners at stack ``positions`` out of the batch and restack the others.
+
+        :param synced: whether the leaving learners are synchronised already (their slices are then stale)
+        """
+        keep = [k for k in range(len(self._members)) if k not in positions]
+        self.sync(keep if synced else None)
+        self._members = [self._members[k] for k in keep]
+        self._pending = None
+        if self._members:
+            self._build()
+
+    def _request_interrupt(self) -> None:
+        self._interrupted = True
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether the last :meth:`learn` ended on a (deferred) Ctrl-C."""
+        return self._interrupted
 
     def learn(
         self: SelfBatchedIRRL,
@@ -393,43 +476,65 @@ class BatchedIRRL:
         callbacks: Sequence[MaybeCallback] | None = None,
         log_interval: int = 4,
         tb_log_name: str = "IRRL",
-        reset_num_timesteps: bool = True,
+        reset_num_timesteps: bool | Sequence[bool] = True,
     ) -> SelfBatchedIRRL:
         """
-        Learn, one update per environment step for every learner, in lockstep.
+        Learn, one update per environment step for every learner, in lockstep, until every learner has stopped:
+        at its budget or when its callback returns False (the others go on). A Ctrl-C is deferred to the end of
+        the lockstep step; ``learn`` then returns normally with :attr:`interrupted` set.
 
-        :param total_timesteps: environment steps per learner; None learns until a callback returns False
+        :param total_timesteps: environment steps per learner; None learns until the callbacks return False
         :param callbacks: one callback (or list, or None) per learner
         :param log_interval: log every ``log_interval`` episodes (per learner)
         :param tb_log_name: name of the TensorBoard run
-        :param reset_num_timesteps: whether to reset the step counters (and the environments)
+        :param reset_num_timesteps: whether to reset the step counters (and the environments), or one flag per
+            learner
         :return: self
         """
         budget = CONTINUAL_TIMESTEPS if total_timesteps is None else int(total_timesteps)
-        if callbacks is not None and len(callbacks) != self.n_learners:
-            raise ValueError(f"{len(callbacks)} callbacks for {self.n_learners} learners")
+        n_learners = self.n_learners
+        if callbacks is not None and len(callbacks) != n_learners:
+            raise ValueError(f"{len(callbacks)} callbacks for {n_learners} learners")
+        resets = [reset_num_timesteps] * n_learners if isinstance(reset_num_timesteps, bool) else list(reset_num_timesteps)
+        if len(resets) != n_learners:
+            raise ValueError(f"{len(resets)} reset_num_timesteps flags for {n_learners} learners")
         if any(learner.flush_denormal for learner in self.learners):
             th.set_flush_denormal(True)
         prepared: list[BaseCallback] = []
-        totals = set()
+        totals: list[int] = []
         for k, learner in enumerate(self.learners):
             total, callback = learner._setup_learn(
-                budget, None if callbacks is None else callbacks[k], reset_num_timesteps, tb_log_name, False
+                budget, None if callbacks is None else callbacks[k], resets[k], tb_log_name, False
             )
             callback.on_training_start(locals(), globals())
             learner.policy.set_training_mode(False)
             prepared.append(callback)
-            totals.add(total)
-        if len(totals) != 1:
-            raise ValueError("BatchedIRRL needs learners at the same step count")
-        total = totals.pop()
+            totals.append(total)
+        if self._members != list(range(n_learners)):  # every learner learns again
+            self._members = list(range(n_learners))
+            self._build()
         self._pending = None
+        self._interrupted = False
         try:
-            while self.learners[0].num_timesteps < total:
-                if not self._step(prepared, log_interval):
-                    break
+            with defer_sigint(self._request_interrupt):
+                while self._members and not self._interrupted:
+                    done = [k for k, i in enumerate(self._members) if self.learners[i].num_timesteps >= totals[i]]
+                    if done:
+                        self._leave(done, synced=False)
+                        continue
+                    stopped = self._step([prepared[i] for i in self._members], log_interval)
+                    if stopped:
+                        self._leave(stopped, synced=True)
         finally:
             self.sync()
+            self._pending = None
         for callback in prepared:
             callback.on_training_end()
         return self
+
+
+def _select(obs: PyTorchObs, k: int) -> PyTorchObs:
+    """Learner ``k``'s slice of a stacked observation."""
+    if isinstance(obs, dict):
+        return {key: value[k] for key, value in obs.items()}
+    return obs[k]

@@ -7,11 +7,17 @@ lists of its state tensors, and calls the same fused kernel with the same argume
 The result is bit-identical to ``Adam(fused=True).step()`` (pinned by a test, since ``torch._fused_adam_`` is a
 private op). When the optimizer is anything else (another class, several parameter groups, amsgrad, ...),
 :meth:`FastAdamStep.step` falls back to writing ``.grad`` and calling ``optimizer.step()``.
+
+An optimizer over parameters stacked on a leading learner axis (``K`` independent learners) may give every learner
+its own learning rate and its own step count (:meth:`FastAdamStep.set_learning_rates`, ``learner_steps``): Adam is
+element-wise, so learner ``k``'s slices are stepped by the same kernel (``torch.optim.adam.adam``, fused or not as the
+optimizer is) with learner ``k``'s learning rate and bias corrections, exactly as its own optimizer would.
 """
 
 from collections.abc import Sequence
 
 import torch as th
+from torch.optim.adam import adam as adam_kernel
 
 __all__ = ["FastAdamStep"]
 
@@ -38,15 +44,65 @@ class FastAdamStep:
     Apply an optimizer step from a list of gradients (one per parameter, in the optimizer's order).
 
     :param optimizer: the optimizer to step (its state is created here if empty, as Adam does lazily)
+    :param learner_steps: for parameters stacked on a leading learner axis, every learner's step count (None: the
+        learners share the optimizer's own count). The optimizer's ``state["step"]`` then holds learner 0's count.
     """
 
-    def __init__(self, optimizer: th.optim.Optimizer):
+    def __init__(self, optimizer: th.optim.Optimizer, learner_steps: Sequence[float] | None = None):
         self.optimizer = optimizer
         self.params: list[th.Tensor] = [p for group in optimizer.param_groups for p in group["params"]]
         self.fast = _fast_path_possible(optimizer)
         self.exp_avgs: list[th.Tensor] = []
         self.exp_avg_sqs: list[th.Tensor] = []
         self.state_steps: list[th.Tensor] = []
+        #: one learning rate per learner (None: the parameter group's, shared)
+        self.learner_lrs: list[float] | None = None
+        #: per learner, one step-count tensor per parameter (None: shared); the kernel increments them
+        self.learner_steps: list[list[th.Tensor]] | None = None
+        if learner_steps is not None:
+            self._check_per_learner_possible()
+            self.learner_steps = [
+                [th.tensor(float(count), dtype=th.float32) for _ in self.params] for count in learner_steps
+            ]
+        self._slices: tuple[list[list[th.Tensor]], list[list[th.Tensor]], list[list[th.Tensor]]] | None = None
+
+    def _check_per_learner_possible(self) -> None:
+        group = self.optimizer.param_groups[0]
+        if type(self.optimizer) is not th.optim.Adam or len(self.optimizer.param_groups) != 1 or group.get("amsgrad"):
+            raise ValueError(
+                "per-learner learning rates and step counts need a torch.optim.Adam with one parameter group and "
+                f"amsgrad=False, got {type(self.optimizer).__name__} with {len(self.optimizer.param_groups)} groups"
+            )
+
+    @property
+    def n_learners(self) -> int:
+        """The size of the parameters' leading axis."""
+        return int(self.params[0].shape[0])
+
+    def set_learning_rates(self, lr: float | Sequence[float]) -> None:
+        """
+        :param lr: the learning rate, or one per learner (stacked parameters; equal values share one kernel call)
+        """
+        group = self.optimizer.param_groups[0]
+        if isinstance(lr, float | int):
+            group["lr"], self.learner_lrs = float(lr), None
+            return
+        values = [float(value) for value in lr]
+        if len(values) != self.n_learners:
+            raise ValueError(f"{len(values)} learning rates for {self.n_learners} learners")
+        group["lr"] = values[0]  # what the optimizer's state_dict shows
+        if self.learner_steps is None and all(value == values[0] for value in values):
+            self.learner_lrs = None
+        else:
+            self._check_per_learner_possible()
+            self.learner_lrs = values
+
+    def learner_step(self, k: int) -> float:
+        """:return: learner ``k``'s step count"""
+        if self.learner_steps is not None:
+            return float(self.learner_steps[k][0])
+        state = self.optimizer.state.get(self.params[0])
+        return float(state["step"]) if state else 0.0
 
     def _refresh(self) -> None:
         """(Re)build the cached state lists; needed after ``optimizer.load_state_dict`` replaced the tensors."""
@@ -72,6 +128,9 @@ class FastAdamStep:
             g if g.stride() == p.stride() else th.empty_like(p, memory_format=th.preserve_format).copy_(g)
             for p, g in zip(self.params, grads, strict=True)
         ]
+        if self.learner_lrs is not None or self.learner_steps is not None:
+            self._step_per_learner(grads)
+            return
         if not self.fast:
             for p, g in zip(self.params, grads, strict=True):
                 p.grad = g
@@ -102,3 +161,44 @@ class FastAdamStep:
             grad_scale=None,
             found_inf=None,
         )
+
+    @th.no_grad()
+    def _step_per_learner(self, grads: Sequence[th.Tensor]) -> None:
+        """Step learner ``k``'s slices with its learning rate and step count, one kernel call per learner."""
+        n_learners = self.n_learners
+        state0 = self.optimizer.state.get(self.params[0])
+        if self._slices is None or not self.exp_avgs or state0 is None or state0.get("exp_avg") is not self.exp_avgs[0]:
+            self._refresh()
+            per_learner = [list(tensors) for tensors in zip(*(p.detach().unbind(0) for p in self.params), strict=True)]
+            exp_avgs = [list(tensors) for tensors in zip(*(m.unbind(0) for m in self.exp_avgs), strict=True)]
+            exp_avg_sqs = [list(tensors) for tensors in zip(*(v.unbind(0) for v in self.exp_avg_sqs), strict=True)]
+            self._slices = (per_learner, exp_avgs, exp_avg_sqs)
+        if self.learner_steps is None:  # from now on every learner keeps its own count
+            shared = float(self.state_steps[0])
+            self.learner_steps = [[th.tensor(shared, dtype=th.float32) for _ in self.params] for _ in range(n_learners)]
+        params, exp_avgs, exp_avg_sqs = self._slices
+        grad_slices = list(zip(*(g.unbind(0) for g in grads), strict=True))
+        group = self.optimizer.param_groups[0]
+        beta1, beta2 = group["betas"]
+        lrs = self.learner_lrs if self.learner_lrs is not None else [float(group["lr"])] * n_learners
+        for k in range(n_learners):
+            adam_kernel(
+                params[k],
+                list(grad_slices[k]),
+                exp_avgs[k],
+                exp_avg_sqs[k],
+                [],
+                self.learner_steps[k],
+                foreach=False,
+                fused=self.fast,
+                amsgrad=False,
+                beta1=beta1,
+                beta2=beta2,
+                lr=lrs[k],
+                weight_decay=group["weight_decay"],
+                eps=group["eps"],
+                maximize=group.get("maximize", False),
+                decoupled_weight_decay=group.get("decoupled_weight_decay", False),
+            )
+        for step in self.state_steps:  # the optimizer's own count: learner 0's
+            step.copy_(self.learner_steps[0][0])

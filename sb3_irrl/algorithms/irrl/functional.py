@@ -89,6 +89,11 @@ def _learner_values(tensor: th.Tensor, stacked: bool) -> LearnerValue:
     return float(tensor.item() if tensor.numel() == 1 else tensor.sum().item())
 
 
+def _rate_values(rate: LearnerValue) -> float | list[float]:
+    """A learning rate for :meth:`FastAdamStep.set_learning_rates`: a float, or one float per learner."""
+    return rate.tolist() if isinstance(rate, th.Tensor) else rate
+
+
 def ar1_noise(previous: th.Tensor | None, fresh: th.Tensor, rho: float) -> th.Tensor:
     """
     Temporally correlated standard normal noise, ``eps_t = rho eps_{t-1} + sqrt(1 - rho^2) xi_t`` (``eps_0 = xi_0``):
@@ -138,7 +143,7 @@ def irrl_update(
     discount: LearnerValue,
     sigma: LearnerValue,
     ent_coef: LearnerValue,
-    learning_rates: tuple[float, float, float],
+    learning_rates: tuple[LearnerValue, LearnerValue, LearnerValue],
     target_entropy: float,
     residual_penalty: float,
     actor_averaging: float,
@@ -162,7 +167,8 @@ def irrl_update(
     :param discount: ``gamma``, or 0 after a termination
     :param sigma: the TD-error scale ``sigma_delta``
     :param ent_coef: the temperature ``alpha`` before the update
-    :param learning_rates: actor, critic and temperature learning rates of this step
+    :param learning_rates: actor, critic and temperature learning rates of this step (per learner: each learner
+        follows its own schedule)
     :param target_entropy: ``H_target``
     :param residual_penalty: ``lambda`` of the penalty ``lambda ||a - m||^2`` on the executed action (``m``:
         ``state.residual_mean``, or 0)
@@ -173,8 +179,8 @@ def irrl_update(
     """
     stacked = isinstance(reward, th.Tensor)
     actor_step, critic_step, alpha_step = state.actor_step, state.critic_step, state.alpha_step
-    actor_step.optimizer.param_groups[0]["lr"] = learning_rates[0]
-    critic_step.optimizer.param_groups[0]["lr"] = learning_rates[1]
+    actor_step.set_learning_rates(_rate_values(learning_rates[0]))
+    critic_step.set_learning_rates(_rate_values(learning_rates[1]))
 
     with th.inference_mode():
         next_actions, next_log_prob = sample(next_obs, next_noise)
@@ -235,7 +241,7 @@ def irrl_update(
     ent_coef_loss: LearnerValue = th.zeros_like(reward) if isinstance(reward, th.Tensor) else 0.0
     log_ent_coef = state.log_ent_coef
     if alpha_step is not None and log_ent_coef is not None and not burn_in:
-        alpha_step.optimizer.param_groups[0]["lr"] = learning_rates[2]
+        alpha_step.set_learning_rates(_rate_values(learning_rates[2]))
         # alpha * (-log pi - H_target), bracket detached: d/d(log alpha) = alpha * (-log pi - H_target)
         entropy_gap = -(log_prob_float + target_entropy)
         ent_coef_loss = ent_coef * entropy_gap
