@@ -25,6 +25,7 @@ from sb3_irrl.experiments.options import (
     defaults_text,
     json_dict,
     positive_int,
+    seed_list,
 )
 
 __all__ = [
@@ -59,12 +60,14 @@ def _final_table(record: dict[str, Any], base: dict[str, Any] | None = None) -> 
 
 # ------------------------------------------------------------------------------------------------------------ train
 def run_train(args: argparse.Namespace) -> int:
-    """One run (the ``train`` sub-command)."""
+    """One run (the ``train`` sub-command); ``--seeds``: one run per seed."""
     from sb3_irrl.experiments.runner import RunInterrupted, RunSpec, run_experiment
 
     out = args.out or BENCHMARK_DEFAULTS["out"]
     _check_run_paths(out, args.config)
     progress_bar = sys.stderr.isatty() if args.progress_bar is None else args.progress_bar
+    if args.seeds is not None:
+        return _train_seeds(args, out, progress_bar)
     spec = RunSpec(
         method=args.method,
         human_policy=args.human_policy,
@@ -101,6 +104,49 @@ def run_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train_seeds(args: argparse.Namespace, out: str, progress_bar: bool) -> int:
+    """``train --seeds``: one run per seed (IRRL: all of them in one BatchedIRRL), the table over the seeds."""
+    import time
+    from dataclasses import replace
+
+    from sb3_irrl.experiments.methods import METHODS as methods
+    from sb3_irrl.experiments.runner import RunSpec, run_experiment, run_seed_batch
+
+    batched = methods[args.method].algo == "irrl" and args.batch and len(args.seeds) > 1
+    specs = [
+        RunSpec(
+            method=args.method,
+            human_policy=args.human_policy,
+            seed=seed,
+            out=out,
+            progress_bar=progress_bar and not batched,
+            verbose=0 if args.quiet else 1,
+            **budget_settings(args, BENCHMARK_DEFAULTS),
+        )
+        for seed in args.seeds
+    ]
+    started = time.perf_counter()
+    try:
+        if batched:
+            records = run_seed_batch(specs, force=args.force)
+        else:
+            records = [run_experiment(spec, force=args.force) for spec in specs]
+    except KeyboardInterrupt as error:  # the unfinished runs checkpointed (IRRL) or resume from their last checkpoint
+        print(f"interrupted ({error}); run the same command again to resume", file=sys.stderr)
+        return 130
+    seconds = time.perf_counter() - started
+    if args.method != "sfm":
+        records.append(run_experiment(replace(specs[0], method="sfm", progress_bar=False), force=False))
+    folder = os.path.dirname(specs[0].run_dir)
+    paths = _report(folder, records, args.plots, args.plots)
+    with open(os.path.join(folder, "table.md"), encoding="utf-8") as file:
+        print(file.read(), end="")
+    how = "in one batched process" if batched else "one after the other"
+    print(f"{len(args.seeds)} seeds {how}: {seconds:.0f} s")
+    print("wrote " + ", ".join([*(os.path.join(spec.run_dir, "run.json") for spec in specs), *paths]))
+    return 0
+
+
 def add_train_parser(subparsers: Any) -> None:
     """Add ``sb3-irrl train``."""
     parser = subparsers.add_parser(
@@ -114,7 +160,24 @@ def add_train_parser(subparsers: Any) -> None:
     )
     parser.add_argument("--method", choices=list(METHODS), default="irrl")
     add_human_policy_option(parser)
-    parser.add_argument("--seed", type=int, default=0)
+    seeds = parser.add_mutually_exclusive_group()
+    seeds.add_argument("--seed", type=int, default=0)
+    seeds.add_argument(
+        "--seeds",
+        type=seed_list,
+        default=None,
+        help=(
+            "several runs, e.g. 0-15 or 0,3,7: each writes the files of its own run; IRRL learns them all in one "
+            "process, stepped in lockstep (see --no-batch); then the table over the seeds in "
+            "<out>/runs/<human_policy>/<method>/"
+        ),
+    )
+    parser.add_argument(
+        "--batch",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="with --seeds and IRRL: learn the seeds in one BatchedIRRL (default) or one after the other",
+    )
     parser.add_argument("--out", default=None, help=f"output root (default {BENCHMARK_DEFAULTS['out']})")
     add_budget_arguments(parser, defaults_text(BENCHMARK_DEFAULTS))
     parser.add_argument(

@@ -23,6 +23,7 @@ __all__ = [
     "defaults_text",
     "json_dict",
     "positive_int",
+    "seed_list",
 ]
 
 #: Budgets of ``sb3-irrl benchmark`` (and ``train``) when not given.
@@ -65,6 +66,22 @@ def positive_int(text: str) -> int:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
     return value
+
+
+def seed_list(text: str) -> list[int]:
+    """An ``argparse`` type: distinct non-negative seeds as ranges and values, ``"0-15"``, ``"0,3,7"``, ``"0-3,8"``."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        bounds = part.strip().split("-")
+        if len(bounds) > 2 or not all(bound.strip().isdigit() for bound in bounds):
+            raise argparse.ArgumentTypeError(f"expected non-negative seeds such as '0-15', '0,3,7' or '0-3,8', got {text!r}")
+        low, high = int(bounds[0]), int(bounds[-1])
+        if high < low:
+            raise argparse.ArgumentTypeError(f"the range {part.strip()!r} in {text!r} ends before it starts")
+        seeds.extend(range(low, high + 1))
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"the seeds must be distinct, got {text!r}")
+    return seeds
 
 
 def add_budget_arguments(parser: argparse.ArgumentParser, description: str) -> None:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from sb3_irrl.experiments.methods import build_envs, hyperparams
@@ -48,7 +48,18 @@ from sb3_irrl.experiments.trainer import Trainer
 if TYPE_CHECKING:
     from sb3_irrl.experiments.hyperparams import ZooHyperparams
 
-__all__ = ["RUN_FORMAT", "RunInterrupted", "RunSpec", "clear_run", "read_json", "run_experiment", "run_status", "write_json"]
+__all__ = [
+    "RUN_FORMAT",
+    "RunInterrupted",
+    "RunSpec",
+    "check_seed_batch",
+    "clear_run",
+    "read_json",
+    "run_experiment",
+    "run_seed_batch",
+    "run_status",
+    "write_json",
+]
 
 
 def _versions() -> dict[str, str]:
@@ -117,25 +128,16 @@ def _run_base(spec: RunSpec, log: Callable[[str], None]) -> dict[str, Any]:
     return record
 
 
-def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, force: bool = False) -> dict[str, Any]:
-    """Run (or resume) one experiment and write its files; returns the ``run.json`` record.
+def _prepare(
+    spec: RunSpec, log: Callable[[str], None], force: bool
+) -> tuple[dict[str, Any] | None, dict[str, Any], ZooHyperparams | None]:
+    """
+    Check the run folder and make the record's header.
 
-    A finished run with the same settings is not run again: its record is returned.
-
-    :param spec: what to run
-    :param log: where progress lines go (default: print to stdout)
-    :param force: delete what the run wrote before (finished or not) and start afresh
-    :return: the record written to ``<run_dir>/run.json`` (as read back: plain JSON data, NaN as ``None``)
-    :raises RunInterrupted: training was stopped by Ctrl-C (the run can be resumed)
+    :return: the finished record when there is nothing to do (or None), the header of ``run.json`` and the
+        method's hyperparameters (None for the base controller)
     :raises ValueError: the run folder holds a run made with other settings (and not ``force``)
     """
-    import torch
-
-    def default_log(line: str) -> None:
-        print(line, flush=True)
-
-    log = log or default_log
-    torch.set_num_threads(spec.torch_threads)
     if force:
         clear_run(spec)
     status = run_status(spec)
@@ -145,9 +147,8 @@ def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, forc
         )
     if status == "done":
         log(f"[{spec.method}/{spec.human_policy}/seed{spec.seed}] finished already: {spec.run_dir}/run.json")
-        return dict(read_json(os.path.join(spec.run_dir, "run.json")))
+        return dict(read_json(os.path.join(spec.run_dir, "run.json"))), {}, None
     os.makedirs(spec.run_dir, exist_ok=True)
-    wall = time.perf_counter()
     hp = hyperparams(spec.method_info, spec.human_policy, spec.config) if spec.method_info.learns else None  # read once
     header = {
         "format": RUN_FORMAT,
@@ -160,16 +161,15 @@ def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, forc
     if spec.method_info.algo is None:
         record = {**header, **_run_base(spec, log)}
         write_json(os.path.join(spec.run_dir, "run.json"), record)
-        return dict(jsonable(record))
+        return dict(jsonable(record)), header, hp
+    return None, header, hp
 
+
+def _finish(trainer: Trainer, header: dict[str, Any], wall: float, log: Callable[[str], None]) -> dict[str, Any]:
+    """The final evaluation of a trained run; writes ``model.zip`` and ``run.json``, removes the checkpoints."""
     from sb3_irrl.evaluation import evaluate_navigation
 
-    assert hp is not None
-    trainer = Trainer(spec, log, hp)
-    trainer.build()
-    trainer.write_progress("training")
-    trainer.train()
-
+    spec = trainer.spec
     trainer.write_progress("final evaluation")
     start = time.perf_counter()
     final = evaluate_navigation(trainer.eval_policy(), trainer.eval_env, n_episodes=spec.final_episodes)
@@ -204,6 +204,8 @@ def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, forc
     timing["steps_per_s"] = record["steps"] / timing["train_s"] if timing["train_s"] > 0 else None
     timing["resumes"] = trainer.resumes
     timing["wall_s_last_session"] = time.perf_counter() - wall
+    if trainer.batch_size > 1:
+        timing["batched_seeds"] = trainer.batch_size  # train_s: the batch's time, shared by its seeds
     record["timing"] = timing
     write_json(os.path.join(spec.run_dir, "run.json"), record)
     trainer.write_progress("done")
@@ -214,6 +216,100 @@ def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, forc
         f"return {record['final']['return']:.3f} ({timing['total_s']:.0f} s)"
     )
     return dict(jsonable(record))  # as in run.json
+
+
+def _default_log(line: str) -> None:
+    print(line, flush=True)
+
+
+def run_experiment(spec: RunSpec, log: Callable[[str], None] | None = None, force: bool = False) -> dict[str, Any]:
+    """Run (or resume) one experiment and write its files; returns the ``run.json`` record.
+
+    A finished run with the same settings is not run again: its record is returned.
+
+    :param spec: what to run
+    :param log: where progress lines go (default: print to stdout)
+    :param force: delete what the run wrote before (finished or not) and start afresh
+    :return: the record written to ``<run_dir>/run.json`` (as read back: plain JSON data, NaN as ``None``)
+    :raises RunInterrupted: training was stopped by Ctrl-C (the run can be resumed)
+    :raises ValueError: the run folder holds a run made with other settings (and not ``force``)
+    """
+    import torch
+
+    log = log or _default_log
+    torch.set_num_threads(spec.torch_threads)
+    wall = time.perf_counter()
+    done, header, hp = _prepare(spec, log, force)
+    if done is not None:
+        return done
+    assert hp is not None
+    trainer = Trainer(spec, log, hp)
+    trainer.build()
+    trainer.write_progress("training")
+    trainer.train()
+    return _finish(trainer, header, wall, log)
+
+
+def run_seed_batch(
+    specs: Sequence[RunSpec], log: Callable[[str], None] | None = None, force: bool = False
+) -> list[dict[str, Any]]:
+    """Run (or resume) IRRL runs that differ only in their seed as one :class:`~sb3_irrl.algorithms.irrl.BatchedIRRL`.
+
+    Every run writes the files that :func:`run_experiment` writes for it (curve, checkpoints, ``model.zip``,
+    ``run.json``), counted by its own training episodes (:func:`~sb3_irrl.experiments.trainer.train_batched` states
+    the rule); finished runs are skipped, unfinished ones resume from their own checkpoints.
+
+    :param specs: IRRL runs with distinct seeds and otherwise equal settings
+    :param log: where progress lines go (default: print to stdout)
+    :param force: delete what the runs wrote before and start afresh
+    :return: the records, in the order of ``specs``
+    :raises RunInterrupted: training was stopped by Ctrl-C (every unfinished run checkpointed; they can be resumed)
+    :raises ValueError: the specs are not IRRL runs that differ only in their seed, or a run folder conflicts
+    """
+    import torch
+
+    from sb3_irrl.experiments.trainer import train_batched
+
+    check_seed_batch(specs)
+    log = log or _default_log
+    torch.set_num_threads(specs[0].torch_threads)
+    wall = time.perf_counter()
+    records: list[dict[str, Any] | None] = []
+    pending: list[tuple[int, Trainer, dict[str, Any]]] = []
+    for index, spec in enumerate(specs):
+        done, header, hp = _prepare(spec, log, force)
+        records.append(done)
+        if done is None:
+            assert hp is not None
+            pending.append((index, Trainer(spec, log, hp), header))
+    if pending:
+        trainers = [trainer for _, trainer, _ in pending]
+        train_batched(trainers)
+        for index, trainer, header in pending:
+            records[index] = _finish(trainer, header, wall, log)
+    return [record for record in records if record is not None]
+
+
+def check_seed_batch(specs: Sequence[RunSpec]) -> None:
+    """
+    Refuse runs that one :class:`~sb3_irrl.algorithms.irrl.BatchedIRRL` cannot hold.
+
+    :raises ValueError: no runs, a method other than IRRL, repeated seeds, or settings other than the seed differ
+    """
+    if not specs:
+        raise ValueError("a seed batch needs at least one run")
+    for spec in specs:
+        if spec.method_info.algo != "irrl":
+            raise ValueError(f"only IRRL runs can be batched over seeds, got method {spec.method!r}")
+    seeds = [spec.seed for spec in specs]
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"the seeds of a batch must be distinct, got {seeds}")
+    first = {**specs[0].budget(), "seed": None, "out": specs[0].out, "torch_threads": specs[0].torch_threads}
+    for spec in specs[1:]:
+        other = {**spec.budget(), "seed": None, "out": spec.out, "torch_threads": spec.torch_threads}
+        if other != first:
+            differing = sorted(key for key in first if first[key] != other.get(key))
+            raise ValueError(f"the runs of a seed batch may differ only in their seed; they differ in {differing}")
 
 
 def main(argv: list[str] | None = None) -> int:

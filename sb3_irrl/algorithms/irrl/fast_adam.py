@@ -61,9 +61,7 @@ class FastAdamStep:
         self.learner_steps: list[list[th.Tensor]] | None = None
         if learner_steps is not None:
             self._check_per_learner_possible()
-            self.learner_steps = [
-                [th.tensor(float(count), dtype=th.float32) for _ in self.params] for count in learner_steps
-            ]
+            self.learner_steps = [[th.tensor(float(count), dtype=th.float32) for _ in self.params] for count in learner_steps]
         self._slices: tuple[list[list[th.Tensor]], list[list[th.Tensor]], list[list[th.Tensor]]] | None = None
 
     def _check_per_learner_possible(self) -> None:
