@@ -151,3 +151,52 @@ def test_rejects_learners_with_different_shared_options() -> None:
     learners = [IRRL("MlpPolicy", env, seed=0), IRRL("MlpPolicy", gym.make("Pendulum-v1"), seed=1, residual_penalty=0.1)]
     with pytest.raises(ValueError, match="residual_penalty"):
         BatchedIRRL(learners)
+
+
+@pytest.mark.parametrize("dtype", [th.float32, th.float64])
+def test_per_learner_learning_rates_and_step_counts_step_each_learner_as_its_own_adam(dtype: th.dtype) -> None:
+    from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
+
+    gen = th.Generator().manual_seed(0)
+    shapes, n_learners = [(3, 4), (4,)], 3
+    own = [[th.randn(shape, generator=gen, dtype=dtype).requires_grad_(True) for shape in shapes] for _ in range(n_learners)]
+    # every learner's own fused Adam (the float32 kernel; float64 takes the plain one), learner k steps k times first
+    optimizers = [th.optim.Adam(params, lr=1e-2, fused=True) for params in own]
+    stacked = [th.stack([params[i].detach() for params in own]).requires_grad_(True) for i in range(len(shapes))]
+    for k, params in enumerate(own):
+        for _ in range(k):
+            grads = [th.randn(p.shape, generator=gen, dtype=dtype) for p in params]
+            FastAdamStep(optimizers[k]).step(grads)
+    stacked_opt = th.optim.Adam(stacked, lr=1e-2, fused=True)
+    for i, param in enumerate(stacked):
+        states = [optimizers[k].state[own[k][i]] for k in range(n_learners)]
+        stacked_opt.state[param] = {
+            "step": th.tensor(0.0),
+            "exp_avg": th.stack([s["exp_avg"] if s else th.zeros(shapes[i], dtype=dtype) for s in states]),
+            "exp_avg_sq": th.stack([s["exp_avg_sq"] if s else th.zeros(shapes[i], dtype=dtype) for s in states]),
+        }
+        with th.no_grad():
+            param.copy_(th.stack([p[i].detach() for p in own]))
+    stepper = FastAdamStep(stacked_opt, learner_steps=[0.0, 1.0, 2.0])
+    for step in range(4):
+        rates = [1e-2 * (1.0 - 0.1 * (k + step)) for k in range(n_learners)]
+        grads = [th.randn((n_learners, *shape), generator=gen, dtype=dtype) for shape in shapes]
+        stepper.set_learning_rates(rates)
+        stepper.step(grads)
+        for k in range(n_learners):
+            alone = FastAdamStep(optimizers[k])
+            alone.set_learning_rates(rates[k])
+            alone.step([g[k] for g in grads])
+    for k in range(n_learners):
+        assert stepper.learner_step(k) == 4.0 + k
+        for i in range(len(shapes)):
+            assert th.equal(stacked[i][k], own[k][i]), (k, i)  # bit for bit: the same kernel on learner k's slices
+            assert th.equal(stacked_opt.state[stacked[i]]["exp_avg"][k], optimizers[k].state[own[k][i]]["exp_avg"])
+
+
+def test_per_learner_learning_rates_must_match_the_number_of_learners() -> None:
+    from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
+
+    stepper = FastAdamStep(th.optim.Adam([th.zeros(3, 2, requires_grad=True)], fused=True))
+    with pytest.raises(ValueError, match="2 learning rates for 3 learners"):
+        stepper.set_learning_rates([1e-3, 2e-3])

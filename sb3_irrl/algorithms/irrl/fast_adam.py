@@ -179,24 +179,44 @@ class FastAdamStep:
         group = self.optimizer.param_groups[0]
         beta1, beta2 = group["betas"]
         lrs = self.learner_lrs if self.learner_lrs is not None else [float(group["lr"])] * n_learners
-        for k in range(n_learners):
-            adam_kernel(
-                params[k],
-                list(grad_slices[k]),
-                exp_avgs[k],
-                exp_avg_sqs[k],
-                [],
-                self.learner_steps[k],
-                foreach=False,
-                fused=self.fast,
-                amsgrad=False,
-                beta1=beta1,
-                beta2=beta2,
-                lr=lrs[k],
-                weight_decay=group["weight_decay"],
-                eps=group["eps"],
-                maximize=group.get("maximize", False),
-                decoupled_weight_decay=group.get("decoupled_weight_decay", False),
-            )
+        if self.fast:  # the kernel of Adam(fused=True).step(), called as in step(): the counts incremented first
+            th._foreach_add_([count for counts in self.learner_steps for count in counts], 1)
+            for k in range(n_learners):
+                th._fused_adam_(
+                    params[k],
+                    list(grad_slices[k]),
+                    exp_avgs[k],
+                    exp_avg_sqs[k],
+                    [],
+                    self.learner_steps[k],
+                    amsgrad=False,
+                    lr=lrs[k],
+                    beta1=beta1,
+                    beta2=beta2,
+                    weight_decay=group["weight_decay"],
+                    eps=group["eps"],
+                    maximize=False,
+                    grad_scale=None,
+                    found_inf=None,
+                )
+        else:
+            for k in range(n_learners):
+                adam_kernel(
+                    params[k],
+                    list(grad_slices[k]),
+                    exp_avgs[k],
+                    exp_avg_sqs[k],
+                    [],
+                    self.learner_steps[k],
+                    foreach=False,
+                    amsgrad=False,
+                    beta1=beta1,
+                    beta2=beta2,
+                    lr=lrs[k],
+                    weight_decay=group["weight_decay"],
+                    eps=group["eps"],
+                    maximize=group.get("maximize", False),
+                    decoupled_weight_decay=group.get("decoupled_weight_decay", False),
+                )
         for step in self.state_steps:  # the optimizer's own count: learner 0's
             step.copy_(self.learner_steps[0][0])
