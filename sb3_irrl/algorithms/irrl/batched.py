@@ -29,7 +29,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.type_aliases import MaybeCallback, PyTorchObs
 
 from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
-from sb3_irrl.algorithms.irrl.functional import StackedModule, UpdateLosses, UpdateState, irrl_update
+from sb3_irrl.algorithms.irrl.functional import StackedModule, UpdateLosses, UpdateState, ar1_noise, irrl_update
 from sb3_irrl.algorithms.irrl.irrl import CONTINUAL_TIMESTEPS, IRRL
 from sb3_irrl.common.interrupt import defer_sigint
 from sb3_irrl.common.normalization import InputNormalizer
@@ -194,6 +194,8 @@ class BatchedIRRL:
         if self._critic.buffer_names == self._actor.buffer_names:
             self._critic.buffers = self._actor.buffers
         self._normalizer_keys = [name.rpartition(".")[2] for name in self._actor.buffer_names]
+        #: the stacked float32 mean and 1/std that the forward passes read, per normalized key
+        self._affine_buffers = dict(zip(self._normalizer_keys, self._actor.buffers, strict=True))
         average = first.policy.actor_average
         self._average: list[th.Tensor] = []
         if average is not None:  # in the actor's stacked layout (the averaging is element-wise over the two)
@@ -319,13 +321,36 @@ class BatchedIRRL:
         for name in _SCHEDULED_ACTOR_ATTRIBUTES:
             setattr(template, name, getattr(actor, name))
 
+    def _act_inputs(self) -> tuple[PyTorchObs, th.Tensor]:
+        """
+        Every learner's :meth:`IRRL._act_inputs` (checked observation, then input statistics, then exploration
+        noise), stacked; the input statistics of all learners are updated by one set of array operations.
+        """
+        learners = self._stacked
+        normalizers = [learner.policy.obs_normalizer for learner in learners]
+        if normalizers[0] is None or not self._normalizer_keys:
+            inputs = [learner._act_inputs() for learner in learners]
+            self._refresh_normalizers()
+            return _stack_obs([obs for obs, _ in inputs]), th.stack([noise for _, noise in inputs])
+        observations, noises = [], []
+        for learner in learners:
+            assert learner._last_obs is not None, "self._last_obs was not set"
+            learner._refuse_non_finite(learner._last_obs, "observation")
+            observations.append(learner._obs_to_tensor(learner._last_obs))  # type: ignore[arg-type]
+        obs = _stack_obs(observations)
+        _update_statistics(normalizers, obs, self._affine_buffers)  # type: ignore[arg-type]
+        for learner in learners:  # the noise after the statistics, as IRRL draws it
+            noise = learner._draw_noise()
+            if learner.noise_correlation > 0.0:
+                noise = ar1_noise(learner.exploration_noise, noise, learner.noise_correlation)
+                learner.exploration_noise = noise
+            noises.append(noise)
+        return obs, th.stack(noises)
+
     def _act(self) -> tuple[list[np.ndarray], np.ndarray]:
         """Every learner's action (IRRL's ``_sample_action``, the actor's forward pass batched)."""
         self._refresh_template()
-        inputs = [learner._act_inputs() for learner in self._stacked]
-        self._refresh_normalizers()
-        obs = _stack_obs([obs for obs, _ in inputs])
-        noise = th.stack([noise for _, noise in inputs])
+        obs, noise = self._act_inputs()
         with th.enable_grad():
             sampled = self._actor.call(self._actor.template.sample, obs, noise)  # type: ignore[arg-type]
         actions, log_prob = cast(tuple[th.Tensor, th.Tensor], sampled)
@@ -531,6 +556,57 @@ class BatchedIRRL:
         for callback in prepared:
             callback.on_training_end()
         return self
+
+
+def _update_statistics(normalizers: Sequence[InputNormalizer], obs: PyTorchObs, affine: dict[str, th.Tensor]) -> None:
+    """
+    :meth:`InputNormalizer.update` of every learner with its own observation (a batch of one), the Welford merge
+    (Chan, Golub and LeVeque) computed for all learners at once; writes each learner's statistics and affine
+    buffers, and the stacked affine buffers ``affine`` (``affine_mean_<key>`` / ``affine_inv_std_<key>``).
+
+    :param normalizers: the learners' input normalizers (same keys and shapes)
+    :param obs: the stacked observations, ``(K, 1, ...)`` per key
+    """
+    first = normalizers[0]
+    values_of = obs if isinstance(obs, dict) else {"obs": obs}
+    n_learners = len(normalizers)
+    for key in first.keys or ["obs"]:
+        stats = [normalizer.stats[key] for normalizer in normalizers]
+        count = np.array([float(s.count) for s in stats])  # type: ignore[arg-type]
+        mean = np.stack([s.mean.numpy() for s in stats])  # type: ignore[operator]
+        m2 = np.stack([s.m2.numpy() for s in stats])  # type: ignore[operator]
+        values = values_of[key].detach().numpy().astype(np.float64, copy=False)  # type: ignore[index]
+        rows = values.reshape(n_learners, -1, *mean.shape[1:])
+        if key in first.row_keys:  # the valid pedestrian rows only
+            valid = values_of[first.mask_key].detach().numpy().reshape(n_learners, -1) > 0.5  # type: ignore[index]
+            weight = valid.reshape(*valid.shape, *([1] * (rows.ndim - 2)))
+            n = valid.sum(1).astype(np.float64)
+            batch_mean = (rows * weight).sum(1) / np.maximum(n, 1.0).reshape(-1, *([1] * (rows.ndim - 2)))
+            squares = (np.square(rows - batch_mean[:, None]) * weight).sum(1)
+        else:
+            n = np.full(n_learners, float(rows.shape[1]))
+            batch_mean = rows.mean(1)
+            squares = np.square(rows - batch_mean[:, None]).sum(1)
+        total = count + n
+        # the products and quotients in WelfordStatistics.update_batch's order (the same rounding)
+        share = np.divide(n, total, out=np.zeros_like(n), where=total > 0)  # no rows, no change
+        cross = np.divide(count * n, total, out=np.zeros_like(n), where=total > 0)
+        shape = (-1, *([1] * (mean.ndim - 1)))
+        delta = batch_mean - mean
+        m2 = m2 + np.where(n.reshape(shape) > 0, squares + np.square(delta) * cross.reshape(shape), 0.0)
+        mean = mean + delta * share.reshape(shape)
+        var = np.where(total.reshape(shape) >= 2, m2 / np.maximum(total - 1.0, 1.0).reshape(shape), 1.0)
+        inv_std = 1.0 / np.sqrt(np.maximum(var, first.min_variance))
+        for k, (normalizer, stat) in enumerate(zip(normalizers, stats, strict=True)):
+            stat.count.numpy()[...] = total[k]  # type: ignore[operator]
+            stat.mean.numpy()[...] = mean[k]  # type: ignore[operator]
+            stat.m2.numpy()[...] = m2[k]  # type: ignore[operator]
+            assert normalizer._views is not None
+            mean32, inv_std32 = normalizer._views[key]
+            mean32[...] = mean[k]
+            inv_std32[...] = inv_std[k]
+        affine[f"affine_mean_{key}"].numpy()[...] = mean
+        affine[f"affine_inv_std_{key}"].numpy()[...] = inv_std
 
 
 def _select(obs: PyTorchObs, k: int) -> PyTorchObs:
