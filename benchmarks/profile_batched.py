@@ -17,8 +17,8 @@ import time
 from typing import Any
 
 import torch as th
-
 from bench_batched import make_model
+
 from sb3_irrl.algorithms.irrl import BatchedIRRL
 
 #: phase -> the (file suffix, function name) of the functions whose cumulative time makes it
