@@ -175,3 +175,17 @@ def test_only_irrl_runs_that_differ_in_their_seed_are_batched(tmp_path: Path) ->
     second.eval_every = 1
     with pytest.raises(ValueError, match=r"differ in \['eval_every'\]"):
         run_seed_batch([first, second])
+
+
+def test_benchmark_batches_the_seeds_of_each_irrl_method(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["benchmark", "--methods", "sfm", "irrl", "sac1", "--human-policy", "sfm", "--seeds", "0", "1"]
+    args += ["--episodes", "2", "--eval-every", "1", "--eval-episodes", "2", "--final-episodes", "2", "--jobs", "2"]
+    assert main([*args, "--batch-seeds", "--out", str(tmp_path), "--no-plots", "--no-progress-bar"]) == 0
+    table = (tmp_path / "table.md").read_text()
+    assert "| IRRL (w/o buffer) |" in table and "| SAC-1 (w/o buffer) |" in table
+    for method, batched in (("irrl", 2), ("sac1", None)):
+        for seed in (0, 1):
+            record = json.loads((tmp_path / "runs" / "sfm" / method / f"seed{seed}" / "run.json").read_text())
+            assert record["episodes"] == 2 and record["timing"].get("batched_seeds") == batched
+    # the batch's output is in its first run's log
+    assert "irrl/sfm/seed1] done" in (tmp_path / "runs" / "sfm" / "irrl" / "seed0" / "log.txt").read_text()

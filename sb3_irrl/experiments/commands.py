@@ -317,6 +317,7 @@ def run_benchmark(args: argparse.Namespace) -> int:
             ray_address=args.ray_address,
             progress_bar=not args.no_progress_bar,
             force=args.force,
+            batch_seeds=args.batch_seeds,
         )
     except KeyboardInterrupt:
         print("interrupted; run the same command again: finished runs are kept, the others resume", file=sys.stderr)
@@ -366,6 +367,12 @@ def add_benchmark_parser(subparsers: Any) -> None:
         "--jobs", type=positive_int, default=max(1, len(os.sched_getaffinity(0))), help="parallel runs (default: CPUs)"
     )
     parser.add_argument("--backend", choices=["process", "ray"], default="process")
+    parser.add_argument(
+        "--batch-seeds",
+        action="store_true",
+        help="train the seeds of each IRRL method and pedestrian model in one worker as one BatchedIRRL "
+        "(every run still writes its own files)",
+    )
     parser.add_argument("--ray-address", default=None, help="an existing Ray cluster (default: start a local instance)")
     add_budget_arguments(parser, defaults_text(BENCHMARK_DEFAULTS) + f", seeds {BENCHMARK_DEFAULTS['seeds']}")
     parser.add_argument("--no-plots", action="store_true", help="tables only")

@@ -7,6 +7,10 @@ resumes from its checkpoint, at most ``retries`` times.
 
 * ``backend="process"``: a pool of ``jobs`` spawned worker processes, one torch thread each, each run's output in
   ``<run_dir>/log.txt``.
+* ``batch_seeds=True``: the IRRL runs of one method and pedestrian model that differ only in their seed are one
+  task, trained as one :class:`~sb3_irrl.algorithms.irrl.BatchedIRRL`
+  (:func:`~sb3_irrl.experiments.runner.run_seed_batch`: every run writes its own files); the batch's output goes
+  to the first run's ``log.txt``.
 * ``backend="ray"``: the same runs as Ray tasks (one CPU each) on a local Ray instance with ``jobs`` CPUs, or on the
   cluster at ``ray_address``. The output folder must then be on a file system that every node sees, and
   ``sb3_irrl`` must be installed on every node.
@@ -26,7 +30,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from sb3_irrl.experiments.methods import METHODS, check_human_policy, check_method
-from sb3_irrl.experiments.runner import RunSpec, clear_run, read_json, run_experiment, run_status
+from sb3_irrl.experiments.runner import RunSpec, clear_run, read_json, run_experiment, run_seed_batch, run_status
 
 __all__ = ["GridResult", "grid_specs", "run_grid"]
 
@@ -99,12 +103,26 @@ def execute_spec(spec_dict: dict[str, Any]) -> tuple[str, str]:
     :param spec_dict: :meth:`RunSpec.to_dict` output
     :return: ``("ok", run_dir)`` or ``("failed", traceback)``
     """
-    spec = RunSpec.from_dict(spec_dict)
+    return execute_task([spec_dict])
+
+
+def execute_task(spec_dicts: list[dict[str, Any]]) -> tuple[str, str]:
+    """Run one spec, or a seed batch of IRRL specs, in a worker with its output appended to the first run's
+    ``log.txt``.
+
+    :param spec_dicts: :meth:`RunSpec.to_dict` outputs
+    :return: ``("ok", first run_dir)`` or ``("failed", traceback)``
+    """
+    specs = [RunSpec.from_dict(spec_dict) for spec_dict in spec_dicts]
+    spec = specs[0]
     os.makedirs(spec.run_dir, exist_ok=True)
     log_path = os.path.join(spec.run_dir, "log.txt")
     with open(log_path, "a", encoding="utf-8") as log, contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
         try:
-            run_experiment(spec)
+            if len(specs) == 1:
+                run_experiment(spec)
+            else:
+                run_seed_batch(specs)
         except Exception:
             text = traceback.format_exc()
             print(text, flush=True)
@@ -165,8 +183,31 @@ def _record(
         log(f"FAILED {spec.run_dir} (see its log.txt):\n{text}")
 
 
+def _tasks(todo: Sequence[RunSpec], batch_seeds: bool) -> list[list[RunSpec]]:
+    """The worker tasks: one per run, or (``batch_seeds``) one per seed batch of IRRL runs."""
+    if not batch_seeds:
+        return [[spec] for spec in todo]
+    groups: dict[tuple[str, str], list[RunSpec]] = {}
+    tasks: list[list[RunSpec]] = []
+    for spec in todo:
+        if spec.method_info.algo == "irrl":
+            key = (spec.method, spec.human_policy)
+            if key not in groups:
+                groups[key] = []
+                tasks.append(groups[key])
+            groups[key].append(spec)
+        else:
+            tasks.append([spec])
+    return tasks
+
+
 def _run_processes(
-    todo: list[RunSpec], jobs: int, result: GridResult, progress: _Progress, log: Callable[[str], None], retries: int
+    todo: list[list[RunSpec]],
+    jobs: int,
+    result: GridResult,
+    progress: _Progress,
+    log: Callable[[str], None],
+    retries: int,
 ) -> None:
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -174,27 +215,30 @@ def _run_processes(
 
     pending = list(todo)
     restarts = 0
-    n_runs = len(todo) + len(result.skipped)
+    n_runs = sum(len(task) for task in todo) + len(result.skipped)
     context = multiprocessing.get_context("spawn")  # no fork of a process holding torch threads
     while pending:
         broken = False
         pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_worker_init)
         try:
-            futures: dict[Future[tuple[str, str]], RunSpec] = {pool.submit(execute_spec, s.to_dict()): s for s in pending}
+            futures: dict[Future[tuple[str, str]], list[RunSpec]] = {
+                pool.submit(execute_task, [s.to_dict() for s in task]): task for task in pending
+            }
             pending = []
             while futures:
                 done, _ = wait(list(futures), timeout=1.0, return_when=FIRST_COMPLETED)
                 for future in done:
-                    spec = futures.pop(future)
+                    task = futures.pop(future)
                     try:
                         status, text = future.result()
                     except BrokenProcessPool:  # a worker died: every run still in the pool is stopped
                         broken = True
-                        pending.append(spec)
+                        pending.append(task)
                         continue
                     except Exception as error:  # e.g. a result that could not be sent back
                         status, text = "failed", f"{type(error).__name__}: {error}"
-                    _record(result, progress, spec, status, text, log)
+                    for spec in task:
+                        _record(result, progress, spec, status, text, log)
                 progress.refresh(len(result.finished) + len(result.skipped), n_runs)
         except BaseException:  # Ctrl-C: stop the workers now (their runs resume from their checkpoints)
             processes = getattr(pool, "_processes", None) or {}  # CPython's pid -> Process (no public API)
@@ -206,14 +250,14 @@ def _run_processes(
         if broken and pending:
             restarts += 1
             if restarts > retries * len(todo):
-                for spec in pending:
+                for spec in (spec for task in pending for spec in task):
                     result.failed[spec.run_dir] = "worker processes died (killed or out of memory) too often"
                 return
             log(f"a worker process died: restarting the pool for {len(pending)} runs (they resume from their checkpoints)")
 
 
 def _run_ray(
-    todo: list[RunSpec],
+    todo: list[list[RunSpec]],
     jobs: int,
     result: GridResult,
     progress: _Progress,
@@ -238,18 +282,19 @@ def _run_ray(
         started = True
     try:
         # A task whose worker dies is retried by Ray (it resumes from its checkpoint).
-        remote = ray.remote(num_cpus=1, max_retries=retries)(execute_spec)
-        refs = {remote.remote(spec.to_dict()): spec for spec in todo}
-        n_runs = len(todo) + len(result.skipped)
+        remote = ray.remote(num_cpus=1, max_retries=retries)(execute_task)
+        refs = {remote.remote([spec.to_dict() for spec in task]): task for task in todo}
+        n_runs = sum(len(task) for task in todo) + len(result.skipped)
         while refs:
             ready, _ = ray.wait(list(refs), num_returns=1, timeout=1.0)
             for ref in ready:
-                spec = refs.pop(ref)
+                task = refs.pop(ref)
                 try:
                     status, text = ray.get(ref)
                 except Exception as error:  # the task failed for Ray (worker died too often, node lost)
                     status, text = "failed", f"{type(error).__name__}: {error}"
-                _record(result, progress, spec, status, text, log)
+                for spec in task:
+                    _record(result, progress, spec, status, text, log)
             progress.refresh(len(result.finished) + len(result.skipped), n_runs)
     finally:
         if started:
@@ -269,6 +314,7 @@ def run_grid(
     log: Callable[[str], None] | None = None,
     retries: int = 2,
     force: bool = False,
+    batch_seeds: bool = False,
 ) -> GridResult:
     """Run every unfinished spec, ``jobs`` at a time; finished runs are skipped.
 
@@ -282,6 +328,7 @@ def run_grid(
     :param retries: how often a run whose worker died is restarted (it resumes from its checkpoint); the process pool
         is rebuilt at most ``retries`` times per run of the grid
     :param force: delete what the grid's runs wrote before (finished or not) and run them all afresh
+    :param batch_seeds: train the IRRL runs of one method and pedestrian model as one seed batch (one worker)
     :return: finished, skipped and failed runs
     :raises ValueError: a run folder holds a run made with other settings (nothing is started then)
     """
@@ -323,10 +370,11 @@ def run_grid(
     progress.finished.update(s.run_dir for s in result.skipped)
     try:
         if todo:
+            tasks = _tasks(todo, batch_seeds)
             if backend == "process":
-                _run_processes(todo, jobs, result, progress, log, retries)
+                _run_processes(tasks, jobs, result, progress, log, retries)
             else:
-                _run_ray(todo, jobs, result, progress, log, ray_address, retries)
+                _run_ray(tasks, jobs, result, progress, log, ray_address, retries)
     finally:
         progress.close()
     result.seconds = time.perf_counter() - start
