@@ -24,8 +24,8 @@ from sb3_irrl.algorithms.irrl import BatchedIRRL
 #: phase -> the (file suffix, function name) of the functions whose cumulative time makes it
 PHASES: dict[str, list[tuple[str, str]]] = {
     "environments (K env.step)": [("dummy_vec_env.py", "step_wait")],
-    "observation to tensor + input statistics (per learner)": [("irrl.py", "_act_inputs")],
-    "  of which input statistics": [("normalization.py", "update")],
+    "observation to tensor + input statistics": [("irrl.py", "_act_inputs"), ("batched.py", "_act_inputs")],
+    "  of which input statistics": [("normalization.py", "update"), ("batched.py", "_update_statistics")],
     "acting (all)": [("irrl.py", "_sample_action"), ("batched.py", "_act")],
     "transition bookkeeping (SB3 store, info buffer)": [
         ("off_policy_algorithm.py", "_store_transition"),
@@ -39,7 +39,7 @@ PHASES: dict[str, list[tuple[str, str]]] = {
 }
 #: derived phase -> (the phase, the phases it holds that are taken out)
 DERIVED = {
-    "acting: actor forward (and the rest)": ("acting (all)", ["observation to tensor + input statistics (per learner)"]),
+    "acting: actor forward (and the rest)": ("acting (all)", ["observation to tensor + input statistics"]),
     "update: forward passes (and the rest)": (
         "update (all)",
         ["update: backward passes", "update: Adam", "update: weight averaging"],
