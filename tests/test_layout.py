@@ -35,7 +35,6 @@ MAX_LINES = 400
 ONE_CONCERN = {
     "algorithms/irrl/actor_critic.py": "IRRL's actor and critic networks",
     "algorithms/irrl/batched.py": "K IRRL learners stepped as one",
-    "algorithms/stream_ac/stream_ac.py": "the Stream AC(lambda) algorithm: its collection loop, update and save/load hooks",
     "envs/crowd_nav.py": "the simulator's reset, step and observation (sampling, crowd models, rendering apart)",
     "robot/ros_env.py": "the robot as a gymnasium environment (node, I/O, motions, recorder apart)",
 }
