@@ -256,7 +256,7 @@ def run_seed_batch(
     """Run (or resume) IRRL runs that differ only in their seed as one :class:`~sb3_irrl.algorithms.irrl.BatchedIRRL`.
 
     Every run writes the files that :func:`run_experiment` writes for it (curve, checkpoints, ``model.zip``,
-    ``run.json``), counted by its own training episodes (:func:`~sb3_irrl.experiments.trainer.train_batched` states
+    ``run.json``), counted by its own training episodes (:func:`~sb3_irrl.experiments.seed_batch.train_batched` states
     the rule); finished runs are skipped, unfinished ones resume from their own checkpoints.
 
     :param specs: IRRL runs with distinct seeds and otherwise equal settings
@@ -268,7 +268,7 @@ def run_seed_batch(
     """
     import torch
 
-    from sb3_irrl.experiments.trainer import train_batched
+    from sb3_irrl.experiments.seed_batch import train_batched
 
     check_seed_batch(specs)
     log = log or _default_log
