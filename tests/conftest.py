@@ -1,7 +1,7 @@
 """Shared fixtures of the capability tests: the four algorithms, small environments, and a learner-state snapshot."""
 
 import copy
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import gymnasium as gym
@@ -37,6 +37,17 @@ def tiny_policy_kwargs(algo: type[BaseAlgorithm]) -> dict[str, Any]:
 def make_model(algo: type[BaseAlgorithm], env: Any, policy: str = "MlpPolicy", seed: int = 0, **kwargs: Any) -> Any:
     """``algo`` with small networks on the CPU."""
     return algo(policy, env, seed=seed, policy_kwargs=tiny_policy_kwargs(algo), device="cpu", **kwargs)
+
+
+@pytest.fixture
+def float64() -> Iterator[None]:
+    """Torch's default dtype float64 for the test (restored after it)."""
+    previous = th.get_default_dtype()
+    th.set_default_dtype(th.float64)
+    try:
+        yield
+    finally:
+        th.set_default_dtype(previous)
 
 
 @pytest.fixture(params=ALGORITHMS, ids=lambda algo: algo.__name__)

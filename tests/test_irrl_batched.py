@@ -1,6 +1,5 @@
 """BatchedIRRL: K IRRL learners stacked on a seed axis reproduce K separate IRRL runs, and export as IRRL zips."""
 
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -15,16 +14,6 @@ from sb3_irrl.algorithms.irrl import BatchedIRRL
 from sb3_irrl.controllers import SocialForcePolicy
 from sb3_irrl.envs import CrowdNavEnv
 from sb3_irrl.wrappers import ResidualActionWrapper
-
-
-@pytest.fixture
-def float64() -> Iterator[None]:
-    previous = th.get_default_dtype()
-    th.set_default_dtype(th.float64)
-    try:
-        yield
-    finally:
-        th.set_default_dtype(previous)
 
 
 def crowd_model(seed: int, **kwargs: Any) -> IRRL:

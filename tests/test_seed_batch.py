@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -23,16 +22,6 @@ th.set_num_threads(1)
 WALL_TIMES = {"train_s"}
 TIMING_KEYS = {"train_s", "eval_s", "checkpoint_s", "final_eval_s", "total_s", "steps_per_s", "resumes"}
 TIMING_KEYS |= {"wall_s_last_session"}
-
-
-@pytest.fixture
-def float64() -> Iterator[None]:
-    previous = th.get_default_dtype()
-    th.set_default_dtype(th.float64)
-    try:
-        yield
-    finally:
-        th.set_default_dtype(previous)
 
 
 def _specs(out: Path, seeds: list[int], **budget: Any) -> list[RunSpec]:

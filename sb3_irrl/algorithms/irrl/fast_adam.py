@@ -14,7 +14,8 @@ element-wise, so learner ``k``'s slices are stepped by the same kernel (``torch.
 optimizer is) with learner ``k``'s learning rate and bias corrections, exactly as its own optimizer would.
 """
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import torch as th
 from torch.optim.adam import adam as adam_kernel
@@ -179,44 +180,28 @@ class FastAdamStep:
         group = self.optimizer.param_groups[0]
         beta1, beta2 = group["betas"]
         lrs = self.learner_lrs if self.learner_lrs is not None else [float(group["lr"])] * n_learners
+        settings: dict[str, Any] = {
+            "amsgrad": False,
+            "beta1": beta1,
+            "beta2": beta2,
+            "weight_decay": group["weight_decay"],
+            "eps": group["eps"],
+        }
+        kernel: Callable[..., Any]
         if self.fast:  # the kernel of Adam(fused=True).step(), called as in step(): the counts incremented first
             th._foreach_add_([count for counts in self.learner_steps for count in counts], 1)
-            for k in range(n_learners):
-                th._fused_adam_(
-                    params[k],
-                    list(grad_slices[k]),
-                    exp_avgs[k],
-                    exp_avg_sqs[k],
-                    [],
-                    self.learner_steps[k],
-                    amsgrad=False,
-                    lr=lrs[k],
-                    beta1=beta1,
-                    beta2=beta2,
-                    weight_decay=group["weight_decay"],
-                    eps=group["eps"],
-                    maximize=False,
-                    grad_scale=None,
-                    found_inf=None,
-                )
+            kernel = th._fused_adam_
+            settings.update(maximize=False, grad_scale=None, found_inf=None)
         else:
-            for k in range(n_learners):
-                adam_kernel(
-                    params[k],
-                    list(grad_slices[k]),
-                    exp_avgs[k],
-                    exp_avg_sqs[k],
-                    [],
-                    self.learner_steps[k],
-                    foreach=False,
-                    amsgrad=False,
-                    beta1=beta1,
-                    beta2=beta2,
-                    lr=lrs[k],
-                    weight_decay=group["weight_decay"],
-                    eps=group["eps"],
-                    maximize=group.get("maximize", False),
-                    decoupled_weight_decay=group.get("decoupled_weight_decay", False),
-                )
+            kernel = adam_kernel
+            settings.update(
+                foreach=False,
+                maximize=group.get("maximize", False),
+                decoupled_weight_decay=group.get("decoupled_weight_decay", False),
+            )
+        for k in range(n_learners):
+            kernel(
+                params[k], list(grad_slices[k]), exp_avgs[k], exp_avg_sqs[k], [], self.learner_steps[k], lr=lrs[k], **settings
+            )
         for step in self.state_steps:  # the optimizer's own count: learner 0's
             step.copy_(self.learner_steps[0][0])
