@@ -19,7 +19,7 @@ from sb3_irrl.cli import main
 from sb3_irrl.experiments.grid import grid_specs, run_grid
 from sb3_irrl.experiments.methods import METHODS
 from sb3_irrl.experiments.report import PAPER_TABLE_I, load_runs
-from sb3_irrl.experiments.run_files import load_buffer, save_buffer
+from sb3_irrl.experiments.run_files import jsonable, load_buffer, save_buffer
 from sb3_irrl.experiments.runner import RunSpec, run_experiment, run_status
 
 th.set_num_threads(1)
@@ -350,10 +350,24 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path: Path) -> None:
     assert not list(run_dir.glob("ckpt-*"))
 
 
+def _random_state(model: Any) -> tuple[Any, ...]:
+    """The global generators' states and the model's action-space generator's state."""
+    import random
+
+    return th.get_rng_state(), np.random.get_state(), random.getstate(), model.action_space.np_random.bit_generator.state
+
+
+def _assert_same_random_state(first: tuple[Any, ...], second: tuple[Any, ...]) -> None:
+    assert th.equal(first[0], second[0]), "torch"
+    assert first[1][0] == second[1][0] and first[1][2:] == second[1][2:], "numpy"
+    np.testing.assert_array_equal(first[1][1], second[1][1], err_msg="numpy")
+    assert first[2] == second[2], "random"
+    assert first[3] == second[3], "action space"
+
+
 def test_resumed_learner_equals_the_checkpointed_one(tmp_path: Path) -> None:
     """A run stopped after a checkpoint resumes with the checkpointed learner: every weight, Adam moment,
-    temperature, input and TD statistic, counter and the run's own records; fresh random numbers drawn
-    reproducibly from the checkpoint."""
+    temperature, input and TD statistic, counter, the run's own records and every random generator's state."""
     import random
 
     from conftest import assert_same_state, learner_state
@@ -376,6 +390,7 @@ def test_resumed_learner_equals_the_checkpointed_one(tmp_path: Path) -> None:
         if first.episodes >= 4:  # a kill right after the second training checkpoint
             checkpointed["learner"] = learner_state(first.model)
             checkpointed["run"] = {k: v for k, v in first._state().items() if k not in ("time", "timing")}
+            checkpointed["random"] = _random_state(first.model)
             raise Stopped
 
     first.checkpoint = checkpoint_then_stop  # type: ignore[method-assign]
@@ -391,6 +406,7 @@ def test_resumed_learner_equals_the_checkpointed_one(tmp_path: Path) -> None:
         run_state = {k: v for k, v in resumed._state().items() if k not in ("time", "timing", "resumes")}
         assert run_state == {k: v for k, v in checkpointed["run"].items() if k != "resumes"}
         assert resumed.resumes == checkpointed["run"]["resumes"] + 1
+        _assert_same_random_state(_random_state(resumed.model), checkpointed["random"])
         rng_states.append(
             (th.get_rng_state(), np.random.get_state()[1].copy(), random.getstate(), resumed.model.action_space.sample())
         )
@@ -402,6 +418,66 @@ def test_resumed_learner_equals_the_checkpointed_one(tmp_path: Path) -> None:
     # and the resumed run finishes the budget from there
     resumed.train()
     assert resumed.episodes == 8 and [point["episodes"] for point in resumed.curve] == [0, 2, 4, 6, 8]
+
+
+@pytest.mark.parametrize("method", ["irrl", "sac1", "td3_1", "stream_ac", "sac"])
+def test_killed_and_resumed_run_equals_the_uninterrupted_one(tmp_path: Path, method: str) -> None:
+    """Stopped right after a checkpoint and resumed, a run ends bit for bit where the uninterrupted run ends: the
+    same learner state, random generators, environment generator and curve."""
+    from conftest import assert_same_state, learner_state
+
+    from sb3_irrl.experiments import trainer
+    from sb3_irrl.experiments.methods import hyperparams
+    from sb3_irrl.experiments.random_state import ResetRecorder
+
+    class Stopped(Exception):
+        pass
+
+    overrides = {"learning_starts": 10} if method == "sac" else {}  # the stock buffer's sampling within the budget
+    hp = hyperparams(METHODS[method], "sfm", None)
+
+    def make(folder: str) -> trainer.Trainer:
+        budget = {"episodes": 4, "eval_every": 2, "eval_episodes": 1, "final_episodes": 1}
+        spec = RunSpec(method, **budget, hyperparams=overrides, out=str(tmp_path / folder))  # type: ignore[arg-type]
+        run = trainer.Trainer(spec, lambda line: None, hp)
+        run.build()
+        return run
+
+    def end_state(run: trainer.Trainer) -> dict[str, Any]:
+        recorder = run.model.env.envs[0].env
+        assert isinstance(recorder, ResetRecorder)
+        return {
+            "learner": learner_state(run.model),
+            "random": _random_state(run.model),
+            "env": recorder.unwrapped.np_random.bit_generator.state,
+            "curve": [{k: v for k, v in jsonable(point).items() if k != "train_s"} for point in run.curve],  # NaN: None
+        }
+
+    whole = make("whole")
+    whole.train()
+    expected = end_state(whole)
+
+    killed = make("killed")
+    checkpoint = killed.checkpoint
+
+    def checkpoint_then_stop() -> None:
+        checkpoint()
+        if killed.episodes == 2:
+            raise Stopped
+
+    killed.checkpoint = checkpoint_then_stop  # type: ignore[method-assign]
+    with pytest.raises(Stopped):
+        killed.train()
+    stopped_at = killed.model.num_timesteps
+    resumed = make("killed")
+    assert resumed.resumes == 1 and resumed.episodes == 2 and 0 < resumed.model.num_timesteps == stopped_at
+    resumed.train()
+    got = end_state(resumed)
+    assert got["learner"]["num_timesteps"] == expected["learner"]["num_timesteps"] > stopped_at
+    assert_same_state(got["learner"], expected["learner"])
+    _assert_same_random_state(got["random"], expected["random"])
+    assert got["env"] == expected["env"]
+    assert got["curve"] == expected["curve"]
 
 
 @pytest.mark.slow

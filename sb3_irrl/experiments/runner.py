@@ -14,8 +14,10 @@ Files, in ``<out>/runs/<human_policy>/<method>/seed<k>/``:
   config normalises observations;
 * ``checkpoint.json`` + ``ckpt-<n>/`` while the run is unfinished: the model with its learner state, the filled part
   of a replay buffer, the curve and the counters, written every ``checkpoint_every`` evaluations and when the
-  budget is reached. A run started again resumes from there (the environment and the random generators are
-  reseeded from the checkpoint, so a resumed run is reproducible but not bit-identical to an uninterrupted one);
+  budget is reached, once the learner has learned from the step that ended the evaluation's episode. A run started
+  again resumes from there: ``random_state.pkl`` restores every random generator (Python, NumPy, torch, the action
+  space's, the environment's) and replays the environment's latest reset, so the resumed run continues bit for bit
+  as the uninterrupted one (except PPO, whose rollout of the moment is not saved);
 * ``progress.json`` (episodes done, for progress bars), ``tb/`` (TensorBoard, with ``tensorboard``).
 
 The training itself (curve points, checkpoints, resume) is :class:`~sb3_irrl.experiments.trainer.Trainer`'s.

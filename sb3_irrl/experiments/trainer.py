@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sb3_irrl.experiments.methods import build_envs, build_model, normalize_stats_path
+from sb3_irrl.experiments.random_state import ResetRecorder, restore_random_state, save_random_state
 from sb3_irrl.experiments.run_files import (
     copy_model_files,
     has_big_buffer,
@@ -37,6 +38,27 @@ if TYPE_CHECKING:
     from sb3_irrl.experiments.hyperparams import ZooHyperparams
 
 __all__ = ["Trainer"]
+
+
+def _learns_before_next_rollout(model: Any) -> bool:
+    """
+    Whether ``model`` has learned from every step of an ended episode when its next rollout starts (one-step
+    rollouts or rollouts of whole episodes; Stream AC's loop): a checkpoint written then holds all that an
+    uninterrupted run would carry on with. Otherwise (PPO's rollouts of ``n_steps``) the checkpoint is written at the
+    episode's end, before the learner takes the last step into account.
+    """
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+    from stable_baselines3.common.type_aliases import TrainFrequencyUnit
+
+    from sb3_irrl.algorithms.stream_ac import StreamAC
+
+    if isinstance(model, StreamAC):
+        return True
+    if isinstance(model, OffPolicyAlgorithm):
+        train_freq = model.train_freq
+        return train_freq.unit == TrainFrequencyUnit.EPISODE or train_freq.frequency == 1  # type: ignore[union-attr]
+    return False
+
 
 # A step budget no run reaches: runs stop on their episode budget.
 _UNBOUNDED_STEPS = 10**15
@@ -62,6 +84,7 @@ class Trainer:
         self.eval_env: Any = None
         self.bar: Any = None
         self._last_progress_write = 0.0
+        self._checkpoint_due = False
         self._learn_started = 0.0
         self._paused = 0.0
 
@@ -161,6 +184,7 @@ class Trainer:
         best = os.path.join(run_dir, "best_model.zip")
         if self.best is not None and os.path.isfile(best):
             copy_model_files(best, os.path.join(path, "best_model.zip"))
+        save_random_state(path, self.model, self.model.env)
         self.timing["checkpoint_s"] += time.perf_counter() - start
         write_json(os.path.join(path, "state.json"), self._state())
         write_json(os.path.join(run_dir, "checkpoint.json"), {"dir": name})
@@ -200,10 +224,11 @@ class Trainer:
         self.outcomes = list(state["outcomes"])
         self.timing = {key: float(state["timing"].get(key, 0.0)) for key in self.timing}
         self.resumes = int(state["resumes"]) + 1
-        # A fresh episode stream and fresh random numbers, reproducible from the checkpoint.
-        seed = int(np.random.SeedSequence([self.spec.seed, self.episodes, self.resumes]).generate_state(1)[0] % 2**31)
-        self.model.set_random_seed(seed)
-        self.model._last_obs = None  # learn() resets the environment: the checkpoint is at an episode boundary
+        if not restore_random_state(checkpoint, self.model, self.model.env):
+            # A checkpoint without its random state: fresh random numbers, reproducible from the checkpoint.
+            seed = int(np.random.SeedSequence([self.spec.seed, self.episodes, self.resumes]).generate_state(1)[0] % 2**31)
+            self.model.set_random_seed(seed)
+            self.model._last_obs = None  # learn() resets the environment: the checkpoint is at an episode boundary
 
     # -------------------------------------------------------------------------------------------------- learning
     def _training_time(self) -> float:
@@ -228,12 +253,22 @@ class Trainer:
             pause = time.perf_counter()
             self.evaluate_point()
             self._paused += time.perf_counter() - pause
-            if self.episodes >= spec.episodes or self.n_evals % spec.checkpoint_every == 0:
-                self.checkpoint()
+            final = self.episodes >= spec.episodes
+            if final or self.n_evals % spec.checkpoint_every == 0:
+                if final or not _learns_before_next_rollout(self.model):
+                    self.checkpoint()
+                else:
+                    self._checkpoint_due = True  # once the learner has learned from this step: on_rollout_start
         now = time.monotonic()
         if now - self._last_progress_write > 2.0:
             self.write_progress("training")
             self._last_progress_write = now
+
+    def on_rollout_start(self) -> None:
+        """Write the checkpoint due at the latest episode end, now that the learner has learned from its last step."""
+        if self._checkpoint_due:
+            self._checkpoint_due = False
+            self.checkpoint()
 
     def write_progress(self, status: str) -> None:
         """``progress.json``: episodes done of the budget (read by the benchmark's progress bar)."""
@@ -255,7 +290,8 @@ class Trainer:
         hp = self.hp
 
         def make_train_env() -> Any:
-            return Monitor(build_envs(self.method, spec.human_policy, wrapper_overrides=spec.wrapper_kwargs, hp=hp))
+            env = build_envs(self.method, spec.human_policy, wrapper_overrides=spec.wrapper_kwargs, hp=hp)
+            return Monitor(ResetRecorder(env))  # the recorder lets a resume replay the latest reset
 
         env: Any = DummyVecEnv([make_train_env])
         self.eval_env = build_envs(self.method, spec.human_policy, wrapper_overrides=spec.wrapper_kwargs, hp=hp)
@@ -294,6 +330,9 @@ class Trainer:
                     if done:
                         trainer.on_episode_end(info)
                 return trainer.episodes < spec.episodes
+
+            def _on_rollout_start(self) -> None:
+                trainer.on_rollout_start()
 
         if self.episodes >= spec.episodes:
             return

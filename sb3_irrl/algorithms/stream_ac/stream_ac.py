@@ -314,13 +314,13 @@ class StreamAC(RefuseOtherAlgorithmsMixin, BaseAlgorithm):
     def _one_step(self, callback: BaseCallback, log_interval: int | None) -> bool:
         """Act, observe, update. :return: ``False`` if a callback asked to stop (then no update is made)."""
         assert self.env is not None and self._last_norm_obs is not None
+        callback.on_rollout_start()  # before anything of this step is drawn: a checkpoint here can be resumed exactly
         norm_obs = self._last_norm_obs
         mean, std = self.policy.action_dist_params(norm_obs)
         with th.no_grad():
             action = mean + std * th.randn_like(mean)
         env_action = np.clip(action.cpu().numpy().reshape(self._env_action_shape), self._action_low, self._action_high)
 
-        callback.on_rollout_start()
         new_obs, rewards, dones, infos = self.env.step(env_action)
         self.num_timesteps += 1
         callback.update_locals(locals())
