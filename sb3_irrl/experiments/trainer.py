@@ -168,6 +168,7 @@ class Trainer:
 
     def checkpoint(self) -> None:
         """Write ``ckpt-<n>/`` (model, buffer, statistics, state), point ``checkpoint.json`` at it, drop older ones."""
+        self._checkpoint_due = False
         self._bank_training_time()
         start = time.perf_counter()
         run_dir = self.spec.run_dir
@@ -267,7 +268,6 @@ class Trainer:
     def on_rollout_start(self) -> None:
         """Write the checkpoint due at the latest episode end, now that the learner has learned from its last step."""
         if self._checkpoint_due:
-            self._checkpoint_due = False
             self.checkpoint()
 
     def write_progress(self, status: str) -> None:
