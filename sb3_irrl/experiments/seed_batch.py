@@ -77,6 +77,14 @@ def train_batched(trainers: Sequence[Trainer]) -> None:
             trainer._learn_started = 0.0
             return False
 
+        def _on_rollout_start(self) -> None:
+            # a checkpoint due at the latest episode end is written now that the learner has learned from its last
+            # step, as in a separate run; the learner's own networks and optimizers are read back from the stack
+            trainer = active[self.k]
+            if trainer._checkpoint_due:
+                batched.sync_learner(self.k)
+                trainer.on_rollout_start()
+
     started = time.perf_counter()
     for trainer in active:
         trainer._learn_started, trainer._paused = started, 0.0
