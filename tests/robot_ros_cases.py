@@ -840,7 +840,17 @@ def test_online_workflow_resumes_after_a_kill(sim_robot: SimRobot, tmp_path) -> 
     assert "| Before |" in table and "| After |" in table and "Success" in table
     bags = sorted(p.name for p in (out / "bags").iterdir())
     # learn_001.1: the episode the kill cut off, reindexed and kept beside the redone one
-    assert bags == ["after_000", "before_000", "learn_000", "learn_001", "learn_001.1", "learn_002"]
+    assert [b for b in bags if not b.startswith("after_")] == [
+        "before_000",
+        "learn_000",
+        "learn_001",
+        "learn_001.1",
+        "learn_002",
+    ]
+    # a burst sent near the end of learn_002 can last into the evaluation after it: that evaluation episode is then
+    # aborted, redone and its bag kept beside the redone one (after_000.1), as for the killed learning episode
+    after_bags = [b for b in bags if b.startswith("after_")]
+    assert after_bags[0] == "after_000" and all(b == f"after_000.{i}" for i, b in enumerate(after_bags[1:], 1))
     from rosbags.rosbag2 import Reader
 
     for name, least in (("learn_001", 10), ("learn_001.1", 3)):  # the killed episode ran about 1.5 s
