@@ -275,6 +275,91 @@ def test_one_update_matches_the_paper_equations(case: str, n_before: int, residu
     assert th.count_nonzero(critic_g["q.weight"]).item() > 0
 
 
+@pytest.mark.parametrize("n_before, first_of_episode", [(0, True), (4, False), (6, True), (7, False)])
+def test_likelihood_ratio_term_matches_by_hand(n_before: int, first_of_episode: bool) -> None:
+    # the actor's step is the paper's gradient plus -c A z: A = r + gamma (Q(s', a') - alpha log pi(a')) - Q(s, tanh mu)
+    # and z <- gamma lambda z + d log N(u; mu, sigma) / d theta at the executed pre-tanh sample u (sigma held),
+    # restarted at every episode; episodes of 3 steps ending by termination
+    coef, trace_lambda = 0.7, 0.6
+    model = IRRL(
+        "MlpPolicy",
+        toy(max_steps=100, terminate_after=3),
+        gamma=GAMMA,
+        ent_coef="auto_0.3",
+        seed=4,
+        likelihood_ratio_coef=coef,
+        likelihood_ratio_lambda=trace_lambda,
+        policy_kwargs={"net_arch": [8, 6], "optimizer_class": th.optim.SGD, "log_std_init": -0.5},
+        **SGD_RATES,  # type: ignore[arg-type]
+    )
+    if n_before:
+        model.learn(n_before)
+    assert model.trace_restart == first_of_episode
+    actor_before, critic_before = _params(model.actor), _params(model.critic)
+    assert model.log_ent_coef is not None
+    log_alpha_before = float(model.log_ent_coef.item())
+    previous = {name: th.zeros_like(p, dtype=th.float64) for name, p in actor_before.items()}
+    if model.actor_trace is not None:
+        previous = {name: z.detach().double().clone() for name, z in zip(actor_before, model.actor_trace, strict=True)}
+        assert max(float(z.abs().max()) for z in previous.values()) > 1e-3
+    rng_state = th.get_rng_state()
+    model.learn(1, reset_num_timesteps=n_before == 0)
+    th.set_rng_state(rng_state)
+    noise, next_noise = th.randn(1, 2).double(), th.randn(1, 2).double()
+    buffer = model.replay_buffer
+    assert buffer is not None
+    obs, next_obs = buffer.observations[0, 0], buffer.next_observations[0, 0]
+    reward, terminated = float(buffer.rewards[0, 0]), bool(buffer.dones[0, 0])
+    actor_g, *_ = reference_gradients(
+        actor_before, critic_before, log_alpha_before, obs, next_obs, noise, next_noise, reward,
+        terminated=terminated, sigma=model.td_scaler.sigma, target_entropy=-2.0,
+    )  # fmt: skip
+    # the advantage and the score, in float64, from the parameters before the update
+    actor_p = {k: v.double().requires_grad_(True) for k, v in actor_before.items()}
+    critic_p = {k: v.double() for k, v in critic_before.items()}
+    s = th.as_tensor(obs, dtype=th.float64).reshape(1, -1)
+    s2 = th.as_tensor(next_obs, dtype=th.float64).reshape(1, -1)
+    alpha = math.exp(log_alpha_before)
+    mean, log_std = ref_actor(actor_p, s)
+    executed = (mean + log_std.exp() * noise).detach()
+    score = th.distributions.Normal(mean, log_std.exp().detach()).log_prob(executed).sum()
+    grads = th.autograd.grad(score, list(actor_p.values()), allow_unused=True)  # the log-std head: no gradient
+    score_g = {name: th.zeros_like(p) if g is None else g for (name, p), g in zip(actor_p.items(), grads, strict=True)}
+    with th.no_grad():
+        mean2, log_std2 = ref_actor(actor_p, s2)
+        pre2 = mean2 + log_std2.exp() * next_noise
+        bootstrap = ref_critic(critic_p, s2, th.tanh(pre2)) - alpha * ref_log_prob(mean2, log_std2, pre2)
+        target = reward + (0.0 if terminated else GAMMA) * float(bootstrap)
+        advantage = target - float(ref_critic(critic_p, s, th.tanh(mean)))
+    decay = 0.0 if first_of_episode else GAMMA * trace_lambda
+    assert model.actor_trace is not None and model.trace_restart == terminated
+    after = dict(model.actor.named_parameters())
+    for (name, grad), trace in zip(actor_g.items(), model.actor_trace, strict=True):
+        expected_trace = decay * previous[name] + score_g[name]
+        np.testing.assert_allclose(trace.numpy(), expected_trace.numpy(), rtol=2e-4, atol=2e-5, err_msg=name)
+        step = (actor_before[name] - after[name].detach()) / SGD_RATES["actor_learning_rate"]
+        expected_step = grad - coef * advantage * expected_trace
+        np.testing.assert_allclose(step.numpy(), expected_step.numpy(), rtol=2e-4, atol=2e-5, err_msg=name)
+    # the term's share of the step is far above the tolerance (and the trace's share, within an episode)
+    assert abs(advantage) * max(float(z.abs().max()) for z in score_g.values()) > 1e-2
+    if not first_of_episode:
+        assert abs(advantage) * max(float((decay * z).abs().max()) for z in previous.values()) > 1e-3
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        ({"likelihood_ratio_coef": -0.1}, "likelihood_ratio_coef"),
+        ({"likelihood_ratio_coef": float("nan")}, "likelihood_ratio_coef"),
+        ({"likelihood_ratio_lambda": 1.0}, "likelihood_ratio_lambda"),
+        ({"likelihood_ratio_lambda": -0.5}, "likelihood_ratio_lambda"),
+    ],
+)
+def test_rejects_bad_likelihood_ratio_settings(kwargs: dict[str, float], name: str) -> None:
+    with pytest.raises(ValueError, match=name):
+        IRRL("MlpPolicy", toy(), **kwargs)  # type: ignore[arg-type]
+
+
 def test_bootstrap_masking_changes_the_critic_update() -> None:
     """Same transition, terminated vs truncated: only the termination drops gamma * (Q(s', a') - alpha log pi)."""
     grads = {}
@@ -363,12 +448,18 @@ def test_fresh_model_acts_zero_deterministically() -> None:
 
 
 # ------------------------------------------------------------------------------------------------ save/load
-@pytest.mark.parametrize("noise_correlation", [0.0, 0.8])
-def test_save_load_continues_exactly(tmp_path: Path, noise_correlation: float) -> None:
+@pytest.mark.parametrize("noise_correlation, likelihood_ratio", [(0.0, 0.0), (0.8, 0.0), (0.8, 0.5)])
+def test_save_load_continues_exactly(tmp_path: Path, noise_correlation: float, likelihood_ratio: float) -> None:
     def make() -> gym.Env:
         return toy(max_steps=12, terminate_prob=0.15)
 
-    kwargs = {"seed": 3, "noise_correlation": noise_correlation, "policy_kwargs": {"net_arch": [16, 16]}}
+    kwargs = {
+        "seed": 3,
+        "noise_correlation": noise_correlation,
+        "likelihood_ratio_coef": likelihood_ratio,
+        "likelihood_ratio_lambda": 0.8,
+        "policy_kwargs": {"net_arch": [16, 16]},
+    }
     model = IRRL("MlpPolicy", make(), **kwargs)  # type: ignore[arg-type]
     model.learn(300)
     assert model.td_scaler.return_sq.count > 1 and model.td_scaler.sigma != 1.0
@@ -399,7 +490,7 @@ class NoiseRecorder(BaseCallback):
     def _on_step(self) -> bool:
         model = self.model
         assert isinstance(model, IRRL) and model._pending is not None and model.exploration_noise is not None
-        obs, actions, _ = model._pending  # the actor has not been updated yet: its parameters chose the action
+        obs, actions = model._pending.obs, model._pending.actions  # the actor has not been updated yet: it chose the action
         with th.no_grad():
             mean, log_std = model.actor.dist_params(obs)
             rebuilt = th.tanh(mean + log_std.exp() * model.exploration_noise)

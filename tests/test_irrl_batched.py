@@ -93,6 +93,27 @@ def test_batched_residual_mean_matches_separate_runs_and_is_saved(float64: None,
     assert_same_state(learner_state(batched.to_irrl(1)), learner_state(loaded))
 
 
+def test_batched_likelihood_ratio_trace_matches_separate_runs_and_is_saved(float64: None, tmp_path: Path) -> None:
+    # the trace of the actor's scores: one more piece of learner state, stacked, restarted per episode and exported
+    def make(seed: int) -> IRRL:
+        return crowd_model(seed, likelihood_ratio_coef=1.0, likelihood_ratio_lambda=0.8)
+
+    seeds, steps = [0, 1], 200
+    separate = [make(seed).learn(steps) for seed in seeds]
+    batched = BatchedIRRL.from_seeds(make, seeds).learn(steps)
+    for a, b in zip(separate, batched.learners, strict=True):
+        assert_same_learners(a, b, 1e-9)
+        assert a.actor_trace is not None and b.actor_trace is not None
+        assert max(float(z.abs().max()) for z in a.actor_trace) > 1e-3
+        assert max(float((za - zb).abs().max()) for za, zb in zip(a.actor_trace, b.actor_trace, strict=True)) <= 1e-9
+    assert max_parameter_gap(separate[0], crowd_model(0).learn(steps)) > 1e-6  # the term changes the learning
+    batched.save(1, str(tmp_path / "seed1.zip"))
+    env = ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), SocialForcePolicy())
+    loaded = IRRL.load(tmp_path / "seed1.zip", env=env)
+    assert loaded.likelihood_ratio_coef == 1.0 and loaded.likelihood_ratio_lambda == 0.8
+    assert_same_state(learner_state(batched.to_irrl(1)), learner_state(loaded))
+
+
 def test_batched_box_learners_match_separate_runs() -> None:
     # float32 (SB3 preprocesses Box observations to float32): equal up to float32 rounding, which the updates amplify
     seeds, steps = [5, 6], 30

@@ -114,7 +114,7 @@ class EntropyLog:
         def train(gradient_steps: int, batch_size: int) -> None:
             pending = model._pending
             assert pending is not None
-            self.entropy.append(-float(pending[2].item()))
+            self.entropy.append(-float(pending.log_prob.item()))
             self.alpha.append(model._ent_coef_value())
             original(gradient_steps, batch_size)
 

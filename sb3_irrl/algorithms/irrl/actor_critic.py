@@ -267,6 +267,23 @@ class SquashedGaussianActor(BasePolicy):
         pre_tanh = mean + log_std.exp() * noise
         return th.tanh(pre_tanh), squashed_gaussian_log_prob(pre_tanh, noise, log_std)
 
+    def sample_with_score(self, obs: PyTorchObs, noise: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
+        """
+        :meth:`sample`, with what the likelihood-ratio actor term needs from the same forward pass.
+
+        :param obs: (batched) observation tensor(s)
+        :param noise: standard normal noise ``(batch, action_dim)``
+        :return: action, log-probability, the score surrogate ``sum_i (eps_i / sigma_i) mu_i`` (``(batch,)``,
+            ``eps / sigma`` detached: its gradient is ``d log pi(a|s) / d theta`` at the sampled action, through the
+            mean, since ``d log N(u; mu, sigma) / d mu = (u - mu) / sigma^2 = eps / sigma`` and the tanh Jacobian
+            does not depend on ``theta`` for a fixed action) and the deterministic action ``tanh(mu)`` (detached)
+        """
+        mean, log_std = self.dist_params(obs)
+        pre_tanh = mean + log_std.exp() * noise
+        score = ((noise * th.exp(-log_std)).detach() * mean).sum(-1)
+        log_prob = squashed_gaussian_log_prob(pre_tanh, noise, log_std)
+        return th.tanh(pre_tanh), log_prob, score, th.tanh(mean.detach())
+
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         if deterministic:
             mean, _ = self.dist_params(obs)

@@ -16,6 +16,8 @@ class LearnerArguments(NamedTuple):
     noise_correlation: float
     actor_averaging: float
     log_std_max_final: float | None
+    likelihood_ratio_coef: float
+    likelihood_ratio_lambda: float
 
 
 def check_learner_arguments(
@@ -26,6 +28,8 @@ def check_learner_arguments(
     noise_correlation: float,
     actor_averaging: float,
     log_std_max_final: float | None,
+    likelihood_ratio_coef: float = 0.0,
+    likelihood_ratio_lambda: float = 0.0,
 ) -> LearnerArguments:
     """
     Check IRRL's learner arguments (see :class:`~sb3_irrl.algorithms.irrl.IRRL` for their meaning).
@@ -47,6 +51,10 @@ def check_learner_arguments(
         raise ValueError(f"actor_averaging must be in [0, 1], got {actor_averaging}")
     if log_std_max_final is not None and not math.isfinite(log_std_max_final):
         raise ValueError(f"log_std_max_final must be a finite number or None, got {log_std_max_final}")
+    if not (math.isfinite(likelihood_ratio_coef) and likelihood_ratio_coef >= 0.0):
+        raise ValueError(f"likelihood_ratio_coef must be a finite number >= 0, got {likelihood_ratio_coef}")
+    if not 0.0 <= likelihood_ratio_lambda < 1.0:
+        raise ValueError(f"likelihood_ratio_lambda must be in [0, 1), got {likelihood_ratio_lambda}")
     return LearnerArguments(
         float(gamma),
         int(critic_burn_in),
@@ -55,6 +63,8 @@ def check_learner_arguments(
         float(noise_correlation),
         float(actor_averaging),
         None if log_std_max_final is None else float(log_std_max_final),
+        float(likelihood_ratio_coef),
+        float(likelihood_ratio_lambda),
     )
 
 

@@ -28,7 +28,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.type_aliases import MaybeCallback, PyTorchObs
 
 from sb3_irrl.algorithms.irrl.batched_state import StackedLearnersMixin, _select, _stack_obs, _update_statistics
-from sb3_irrl.algorithms.irrl.functional import UpdateLosses, ar1_noise, irrl_update
+from sb3_irrl.algorithms.irrl.functional import Acted, ScoreInputs, UpdateLosses, ar1_noise, irrl_update
 from sb3_irrl.algorithms.irrl.irrl import CONTINUAL_TIMESTEPS, IRRL
 from sb3_irrl.common.interrupt import defer_sigint
 
@@ -45,6 +45,8 @@ _SHARED_OPTIONS = (
     "target_entropy",
     "noise_correlation",
     "log_std_max_final",
+    "likelihood_ratio_coef",
+    "likelihood_ratio_lambda",
 )
 #: the actor's attributes that may change during learning (schedules): the forward passes read the first learner's
 _SCHEDULED_ACTOR_ATTRIBUTES = ("log_std_min", "log_std_max")
@@ -156,10 +158,16 @@ class BatchedIRRL(StackedLearnersMixin):
         """Every learner's action (IRRL's ``_sample_action``, the actor's forward pass batched)."""
         self._refresh_template()
         obs, noise = self._act_inputs()
+        template = self._actor.template
         with th.enable_grad():
-            sampled = self._actor.call(self._actor.template.sample, obs, noise)  # type: ignore[arg-type]
-        actions, log_prob = cast(tuple[th.Tensor, th.Tensor], sampled)
-        self._pending = (obs, actions, log_prob)
+            if self._stacked[0].likelihood_ratio_coef > 0.0:
+                parts = cast(tuple[th.Tensor, ...], self._actor.call(template.sample_with_score, obs, noise))  # type: ignore[arg-type]
+                actions, log_prob = parts[0], parts[1]
+                self._pending = Acted(obs, actions, log_prob, (parts[2], parts[3]))
+            else:
+                sampled = self._actor.call(template.sample, obs, noise)  # type: ignore[arg-type]
+                actions, log_prob = cast(tuple[th.Tensor, th.Tensor], sampled)
+                self._pending = Acted(obs, actions, log_prob)
         buffer_actions = actions.detach().cpu().numpy()
         env_actions = [learner._executed_action(buffer_actions[k]) for k, learner in enumerate(self._stacked)]
         return env_actions, buffer_actions
@@ -177,7 +185,7 @@ class BatchedIRRL(StackedLearnersMixin):
             stopped on this step) has no side effect here and its slices of the update are discarded when it leaves
         """
         assert self._pending is not None
-        (obs, actions, log_prob), self._pending = self._pending, None
+        (obs, actions, log_prob, score), self._pending = self._pending, None
         self._refresh_template()  # the bootstrap sample reads the bounds after this step's schedules
         learners = self._stacked
         burn_in = {learner._n_updates < learner.critic_burn_in for learner, on in zip(learners, learning, strict=True) if on}
@@ -196,8 +204,8 @@ class BatchedIRRL(StackedLearnersMixin):
             noises = [learner._draw_noise() if on else None for learner, on in zip(learners, learning, strict=True)]
             like = next(noise for noise in noises if noise is not None)
             next_noise = th.stack([th.zeros_like(like) if noise is None else noise for noise in noises])
-            values = [item[2:] if item is not None else (0.0, 0.0, 1.0) for item in inputs]
-        reward, discount, sigma = (th.tensor([value[i] for value in values], dtype=th.float64) for i in range(3))
+            values = [item[2:] if item is not None else (0.0, 0.0, 1.0, 0.0) for item in inputs]
+        reward, discount, sigma, trace_decay = (th.tensor([value[i] for value in values], dtype=th.float64) for i in range(4))
         rates = [learner._learning_rates() for learner in learners]
         learning_rates = tuple(th.tensor([rate[i] for rate in rates], dtype=th.float64) for i in range(3))
         actor, critic = self._actor, self._critic
@@ -214,6 +222,7 @@ class BatchedIRRL(StackedLearnersMixin):
 
         first = learners[0]
         ent_coef = self._ent_coef()
+        score_inputs = None if score is None else ScoreInputs(*score, first.likelihood_ratio_coef, trace_decay)
         losses = irrl_update(
             self._state,
             sample,
@@ -233,6 +242,7 @@ class BatchedIRRL(StackedLearnersMixin):
             first.actor_averaging,
             burn_in.pop() if burn_in else True,
             first.residual_penalty_mean_rate,
+            score_inputs,
         )
         columns = [value.tolist() for value in losses]  # type: ignore[union-attr]
         ent_coefs, sigmas = ent_coef.tolist(), sigma.tolist()

@@ -15,7 +15,7 @@ import torch as th
 from stable_baselines3.common.type_aliases import PyTorchObs
 
 from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
-from sb3_irrl.algorithms.irrl.functional import StackedModule, UpdateState
+from sb3_irrl.algorithms.irrl.functional import Acted, StackedModule, UpdateState
 from sb3_irrl.algorithms.irrl.irrl import IRRL
 from sb3_irrl.common.normalization import InputNormalizer
 
@@ -120,6 +120,12 @@ class StackedLearnersMixin:
             self._residual_mean = th.stack(
                 [th.zeros(shape, dtype=dtype) if m.residual_mean is None else m.residual_mean.to(dtype) for m in learners]
             )
+        self._actor_trace: list[th.Tensor] | None = None
+        if first.likelihood_ratio_coef > 0.0:  # in the actor's stacked layout, zeros for a learner not started
+            self._actor_trace = [
+                self._actor.stack(i, [p.detach() * 0 if m.actor_trace is None else m.actor_trace[i] for m in learners])
+                for i, p in enumerate(first._actor_params)
+            ]
         self._log_ent_coef: th.Tensor | None = None
         alpha_step = None
         if first.log_ent_coef is not None:
@@ -142,8 +148,9 @@ class StackedLearnersMixin:
             alpha_step,
             self._log_ent_coef,
             self._residual_mean,
+            self._actor_trace,
         )
-        self._pending: tuple[PyTorchObs, th.Tensor, th.Tensor] | None = None
+        self._pending: Acted | None = None
 
     @property
     def _stacked(self) -> list[IRRL]:
@@ -189,6 +196,10 @@ class StackedLearnersMixin:
                 learner.log_ent_coef.copy_(self._log_ent_coef[k])  # type: ignore[union-attr]
             if self._residual_mean is not None:
                 learner.residual_mean = self._residual_mean[k].clone()
+            if self._actor_trace is not None:
+                learner.actor_trace = [
+                    actor.unstack(i, z, k).clone(memory_format=th.contiguous_format) for i, z in enumerate(self._actor_trace)
+                ]
 
     def sync_learner(self, k: int) -> None:
         """

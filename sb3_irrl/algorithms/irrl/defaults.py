@@ -23,6 +23,8 @@ AVG_DEFAULTS: dict[str, Any] = {
     "actor_averaging": 0.0,
     "residual_penalty": 0.0,
     "residual_penalty_mean_rate": 0.0,
+    "likelihood_ratio_coef": 0.0,
+    "likelihood_ratio_lambda": 0.0,
     "policy_kwargs": {},
 }
 
@@ -39,6 +41,8 @@ CROWD_DEFAULTS: dict[str, Any] = {
     "actor_averaging": 1e-4,
     "residual_penalty": 0.01,
     "residual_penalty_mean_rate": 0.0,
+    "likelihood_ratio_coef": 0.0,
+    "likelihood_ratio_lambda": 0.0,
     "policy_kwargs": {
         "log_std_init": -2.0,
         "log_std_min": -5.0,

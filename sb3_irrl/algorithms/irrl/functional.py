@@ -31,7 +31,9 @@ from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
 from sb3_irrl.common.td_scaling import ScaleTDError
 
 __all__ = [
+    "Acted",
     "LearnerValue",
+    "ScoreInputs",
     "StackedModule",
     "UpdateLosses",
     "UpdateState",
@@ -64,6 +66,37 @@ class UpdateState(NamedTuple):
     #: the running mean of the executed sample that the residual penalty pulls toward, shaped as the actions
     #: (None: the penalty pulls toward 0)
     residual_mean: th.Tensor | None = None
+    #: the eligibility trace of the actor's score (same order and layout as ``actor_params``), None without the
+    #: likelihood-ratio term
+    actor_trace: Sequence[th.Tensor] | None = None
+
+
+class Acted(NamedTuple):
+    """A step's action, kept with the actor's graph from acting to the update."""
+
+    #: the observation acted on
+    obs: PyTorchObs
+    #: the executed ``[-1, 1]`` sample, attached to the actor's graph
+    actions: th.Tensor
+    #: its log-probability, attached to the actor's graph
+    log_prob: th.Tensor
+    #: the score surrogate and the deterministic action (:meth:`SquashedGaussianActor.sample_with_score`), None
+    #: without the likelihood-ratio term
+    score: tuple[th.Tensor, th.Tensor] | None = None
+
+
+class ScoreInputs(NamedTuple):
+    """What the likelihood-ratio actor term reads besides the transition (:meth:`SquashedGaussianActor.sample_with_score`)."""
+
+    #: ``sum_i (eps_i / sigma_i) mu_i`` with ``eps / sigma`` detached, attached to the actor's graph: its gradient is
+    #: ``d log pi(a|s) / d theta`` at the executed action through the mean (the standard deviation held)
+    score: th.Tensor
+    #: ``tanh(mu(s))``, the deterministic action (detached), where the critic gives the state's value ``V(s)``
+    mean_actions: th.Tensor
+    #: the coefficient ``c`` of the term
+    coef: float
+    #: ``gamma lambda`` of the trace at this update per learner, 0 at an episode's first update
+    trace_decay: "LearnerValue"
 
 
 class UpdateLosses(NamedTuple):
@@ -149,6 +182,7 @@ def irrl_update(
     actor_averaging: float,
     burn_in: bool,
     residual_mean_rate: float = 0.0,
+    score_inputs: ScoreInputs | None = None,
 ) -> UpdateLosses:
     """
     One IRRL update (actor, critic, temperature) on the latest transition of every learner (see :class:`~sb3_irrl.IRRL`
@@ -175,6 +209,8 @@ def irrl_update(
     :param actor_averaging: rate of the averaged actor (unused when ``state.average_params`` is empty)
     :param burn_in: train the critic only (actor and temperature frozen)
     :param residual_mean_rate: rate of ``state.residual_mean``, moved toward the executed sample after the actor step
+    :param score_inputs: the inputs of the likelihood-ratio actor term (None: without it; ``state.actor_trace``
+        must then be set)
     :return: the losses, per learner
     """
     stacked = isinstance(reward, th.Tensor)
@@ -227,9 +263,23 @@ def irrl_update(
         squared_value = _learner_values(squared, True) if stacked else float(squared_sum.detach().item())
         actor_loss = actor_loss + residual_penalty * squared_value
     actor_params = state.actor_params
+    trace = state.actor_trace
+    if score_inputs is not None and trace is not None:
+        _accumulate_score_trace(trace, score_inputs, actor_params)
     actor_grads = th.autograd.grad(surrogate, actor_params, allow_unused=True)
     if any(g is None for g in actor_grads):
         actor_grads = tuple(th.zeros_like(p) if g is None else g for p, g in zip(actor_params, actor_grads, strict=True))
+    if score_inputs is not None and trace is not None:
+        with th.no_grad():
+            value = q_pair(obs, score_inputs.mean_actions, next_obs, next_actions)
+        v_state: LearnerValue = value[:, 0].to(th.float64) if stacked else float(value.view(-1)[0].item())
+        # the advantage of the executed action: the one-step return against the value of the deterministic action
+        scale = -score_inputs.coef * (target - v_state)
+        if isinstance(scale, th.Tensor):
+            extra = [_per_learner(scale, z) * z for z in trace]
+        else:
+            extra = [scale * z for z in trace]
+        actor_grads = tuple(th._foreach_add(list(actor_grads), extra))  # type: ignore[arg-type]
 
     if not burn_in:
         actor_step.step(actor_grads)  # type: ignore[arg-type]
@@ -247,6 +297,19 @@ def irrl_update(
         ent_coef_loss = ent_coef * entropy_gap
         alpha_step.step([log_ent_coef.detach().exp() * _per_learner(entropy_gap, log_ent_coef)])
     return UpdateLosses(actor_loss, critic_loss, ent_coef_loss)
+
+
+def _accumulate_score_trace(trace: Sequence[th.Tensor], inputs: ScoreInputs, actor_params: Sequence[th.Tensor]) -> None:
+    """``z <- gamma lambda z + d log pi(a|s) / d theta`` (in place; the actor's graph is kept for its update)."""
+    grads = th.autograd.grad(inputs.score.sum(), actor_params, retain_graph=True, allow_unused=True)
+    decay, traces = inputs.trace_decay, list(trace)
+    if isinstance(decay, th.Tensor):
+        th._foreach_mul_(traces, [_per_learner(decay, z) for z in traces])  # type: ignore[misc]
+    else:
+        th._foreach_mul_(traces, decay)
+    for z, grad in zip(trace, grads, strict=True):
+        if grad is not None:
+            z.add_(grad)
 
 
 class StackedModule:

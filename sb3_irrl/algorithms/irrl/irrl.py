@@ -126,6 +126,18 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         lowering it lets the critic evaluate a policy ever closer to the deterministic one that is deployed
         (decaying exploration, as the decaying epsilon of DQN, Mnih et al. 2015); not in the IRRL paper; ``None``
         keeps the bound fixed
+    :param likelihood_ratio_coef: ``c`` of a likelihood-ratio (score-function) term added to the actor's
+        gradient, ``-c A_t z_t``: ``A_t = r + gamma (Q(s', a') - alpha log pi(a'|s')) - Q(s, tanh mu(s))`` is the
+        one-step advantage of the executed action (the target of the critic's update against the value of the
+        deterministic action) and ``z_t = gamma lambda z_{t-1} + d log pi(a_t|s_t) / d theta`` the eligibility
+        trace of the executed actions' scores through the mean, restarted at every episode. The reparameterised
+        gradient ``dQ/da`` follows the critic's action slope, which is flat where the true return jumps (a collision
+        avoided or not by a few cm/s); this term follows the outcomes themselves, as the actor of a TD
+        actor-critic does (Sutton and Barto 2018, section 13.5; Stream AC(lambda), Elsayed et al. 2024). Still one
+        transition per update and no buffer (one parameter-sized trace per actor weight, saved with the model);
+        not in the IRRL paper; 0 disables it; default: the policy's (AVG 0, crowd 0)
+    :param likelihood_ratio_lambda: ``lambda`` of that trace, in ``[0, 1)``; default: the policy's (AVG 0,
+        crowd 0)
     :param td_min_variance: lower bound of ``sigma_delta^2`` (numerical guard of
         :class:`~sb3_irrl.common.td_scaling.ScaleTDError`)
     :param flush_denormal: call ``torch.set_flush_denormal(True)`` when ``learn()`` starts (process-wide; avoids
@@ -162,6 +174,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         noise_correlation: float | None = None,
         actor_averaging: float | None = None,
         log_std_max_final: float | None = None,
+        likelihood_ratio_coef: float | None = None,
+        likelihood_ratio_lambda: float | None = None,
         td_min_variance: float = 1e-8,
         flush_denormal: bool = True,
         stats_window_size: int = 100,
@@ -185,6 +199,10 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         residual_penalty = defaults["residual_penalty"] if residual_penalty is None else residual_penalty
         if residual_penalty_mean_rate is None:
             residual_penalty_mean_rate = defaults["residual_penalty_mean_rate"]
+        if likelihood_ratio_coef is None:
+            likelihood_ratio_coef = defaults["likelihood_ratio_coef"]
+        if likelihood_ratio_lambda is None:
+            likelihood_ratio_lambda = defaults["likelihood_ratio_lambda"]
         policy_kwargs = merge_policy_kwargs(defaults["policy_kwargs"], policy_kwargs)
         try:
             super().__init__(
@@ -224,6 +242,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
             noise_correlation,
             actor_averaging,
             log_std_max_final,
+            likelihood_ratio_coef,
+            likelihood_ratio_lambda,
         )
         self.actor_learning_rate = actor_learning_rate
         self.ent_coef_learning_rate = ent_coef_learning_rate
@@ -235,6 +255,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         self.noise_correlation = checked.noise_correlation
         self.actor_averaging = checked.actor_averaging
         self.log_std_max_final = checked.log_std_max_final
+        self.likelihood_ratio_coef = checked.likelihood_ratio_coef
+        self.likelihood_ratio_lambda = checked.likelihood_ratio_lambda
         self.td_min_variance = td_min_variance
         self.flush_denormal = flush_denormal
         self._init_learner_state(td_min_variance)

@@ -7,17 +7,25 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from stable_baselines3.common.type_aliases import Schedule
 
 from sb3_irrl.algorithms.irrl.actor_critic import QCritic, SquashedGaussianActor
 from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
+from sb3_irrl.algorithms.irrl.functional import Acted
 from sb3_irrl.algorithms.irrl.policies import IRRLPolicy
 from sb3_irrl.common.td_scaling import ScaleTDError
 
 __all__ = ["IRRLStateMixin", "older_file_defaults"]
 
 #: Options added after the first saved models: a file saved before an option existed lacks it.
-_LATER_OPTIONS = ("noise_correlation", "actor_averaging", "residual_penalty", "residual_penalty_mean_rate")
+_LATER_OPTIONS = (
+    "noise_correlation",
+    "actor_averaging",
+    "residual_penalty",
+    "residual_penalty_mean_rate",
+    "likelihood_ratio_coef",
+    "likelihood_ratio_lambda",
+)
 
 
 def older_file_defaults() -> dict[str, Any]:
@@ -35,7 +43,8 @@ class IRRLStateMixin(OffPolicyAlgorithm):
 
     * Saved with the model's data (pickled): the TD-error scale's statistics (``td_scaler``), the return of the
       current episode (``episode_return``), the AR(1) exploration noise of the current episode
-      (``exploration_noise``) and the running mean the residual penalty pulls toward (``residual_mean``).
+      (``exploration_noise``), the running mean the residual penalty pulls toward (``residual_mean``) and the
+      trace of the likelihood-ratio actor term (``actor_trace``, ``trace_restart``).
       ``load()`` restores them and then re-runs ``_setup_model()``, so they are set in ``__init__``
       (:meth:`_init_learner_state`), not there.
     * Saved as state dicts and torch variables (:meth:`_get_torch_save_params`): the policy (with the averaged
@@ -56,6 +65,8 @@ class IRRLStateMixin(OffPolicyAlgorithm):
     residual_penalty_mean_rate: float
     noise_correlation: float
     actor_averaging: float
+    likelihood_ratio_coef: float
+    likelihood_ratio_lambda: float
     actor_lr_schedule: Schedule
     ent_coef_lr_schedule: Schedule
     # the temperature: learned (log_ent_coef and its optimizer) or fixed (ent_coef_tensor)
@@ -67,13 +78,15 @@ class IRRLStateMixin(OffPolicyAlgorithm):
     episode_return: float
     exploration_noise: th.Tensor | None
     residual_mean: th.Tensor | None
+    actor_trace: list[th.Tensor] | None
+    trace_restart: bool
     # rebuilt, never saved
     noise_generator: th.Generator | None
     _actor_params: list[th.nn.Parameter]
     _critic_params: list[th.nn.Parameter]
     _average_params: list[th.nn.Parameter]
     _obs_float_dtype: np.dtype
-    _pending: tuple[PyTorchObs, th.Tensor, th.Tensor] | None
+    _pending: Acted | None
     _discrete_obs_keys: tuple[str, ...]
     _steppers: tuple[FastAdamStep, FastAdamStep, FastAdamStep | None] | None
     _checked_obs: Any
@@ -86,6 +99,8 @@ class IRRLStateMixin(OffPolicyAlgorithm):
         self.episode_return = 0.0
         self.exploration_noise = None
         self.residual_mean = None  # None: not started (zeros of the action's shape at the first update)
+        self.actor_trace = None  # None: not started (zeros of the actor's parameters at the first update)
+        self.trace_restart = True  # the next update is an episode's first (the trace restarts)
         #: the generator of the exploration noise (not saved); None: torch's global generator (seeded by ``seed``)
         self.noise_generator = None
         self.log_ent_coef = None
@@ -110,9 +125,10 @@ class IRRLStateMixin(OffPolicyAlgorithm):
         self._interrupt_requested = False
 
     def _start_episode(self) -> None:
-        """A new episode starts: its return from 0, its exploration noise afresh."""
+        """A new episode starts: its return from 0, its exploration noise and the actor's score trace afresh."""
         self.episode_return = 0.0
         self.exploration_noise = None
+        self.trace_restart = True
 
     def _excluded_save_params(self) -> list[str]:
         return [

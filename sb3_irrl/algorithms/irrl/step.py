@@ -10,7 +10,15 @@ from stable_baselines3.common.type_aliases import PyTorchObs
 
 from sb3_irrl.algorithms.irrl.actor_critic import squashed_gaussian_log_prob
 from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
-from sb3_irrl.algorithms.irrl.functional import UpdateLosses, UpdateState, ar1_noise, irrl_update, td_scale_step
+from sb3_irrl.algorithms.irrl.functional import (
+    Acted,
+    ScoreInputs,
+    UpdateLosses,
+    UpdateState,
+    ar1_noise,
+    irrl_update,
+    td_scale_step,
+)
 from sb3_irrl.algorithms.irrl.learner_state import IRRLStateMixin
 from sb3_irrl.common.finite import check_finite
 from sb3_irrl.common.observations import cat_obs
@@ -45,8 +53,12 @@ class IRRLStepMixin(IRRLStateMixin):
         """
         obs, noise = self._act_inputs()
         with th.enable_grad():
-            actions, log_prob = self.actor.sample(obs, noise)
-        self._pending = (obs, actions, log_prob)
+            if self.likelihood_ratio_coef > 0.0:
+                actions, log_prob, score, mean_actions = self.actor.sample_with_score(obs, noise)
+                self._pending = Acted(obs, actions, log_prob, (score, mean_actions))
+            else:
+                actions, log_prob = self.actor.sample(obs, noise)
+                self._pending = Acted(obs, actions, log_prob)
         buffer_action = actions.detach().cpu().numpy()
         return self._executed_action(buffer_action), buffer_action
 
@@ -88,15 +100,22 @@ class IRRLStepMixin(IRRLStateMixin):
         :param batch_size: ignored (always 1)
         """
         pending, self._pending = self._pending, None
-        obs_np, next_obs, reward, discount, sigma = self._update_inputs()
-        if pending is not None:
-            obs, actions, log_prob = pending
-        else:
-            obs = self._obs_to_tensor(obs_np)
-            actions, log_prob = self._executed_sample(obs, self.replay_buffer.actions[0])  # type: ignore[union-attr]
+        obs_np, next_obs, reward, discount, sigma, trace_decay = self._update_inputs()
+        if pending is None:
+            pending = self._executed_sample(self._obs_to_tensor(obs_np), self.replay_buffer.actions[0])  # type: ignore[union-attr]
+        obs, actions, log_prob, score = pending
         actor_step, critic_step, alpha_step = self._optimizer_steppers()
         params = (self._actor_params, self._critic_params, self._average_params)
-        state = UpdateState(*params, actor_step, critic_step, alpha_step, self.log_ent_coef, self._residual_mean(actions))
+        score_inputs = None if score is None else ScoreInputs(*score, self.likelihood_ratio_coef, trace_decay)
+        state = UpdateState(
+            *params,
+            actor_step,
+            critic_step,
+            alpha_step,
+            self.log_ent_coef,
+            self._residual_mean(actions),
+            self._actor_trace() if score is not None else None,
+        )
         critic, cat_obs = self.critic, self._cat_obs
 
         def q_pair(obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor) -> th.Tensor:
@@ -122,21 +141,26 @@ class IRRLStepMixin(IRRLStateMixin):
             self.actor_averaging,
             self._n_updates < self.critic_burn_in,
             self.residual_penalty_mean_rate,
+            score_inputs,
         )
         self._record_update(losses, ent_coef, sigma)
 
-    def _update_inputs(self) -> tuple[Any, PyTorchObs, float, float, float]:
+    def _update_inputs(self) -> tuple[Any, PyTorchObs, float, float, float, float]:
         """
         Read the latest transition and feed the TD-error scale (paper, Algorithm 2: G is the undiscounted return
-        since the episode started); at an episode end the return and the exploration noise restart.
+        since the episode started); at an episode end the return, the exploration noise and the actor's score
+        trace restart.
 
-        :return: the observation (numpy), the next observation (tensor), reward, discount and ``sigma_delta``
+        :return: the observation (numpy), the next observation (tensor), reward, discount, ``sigma_delta`` and
+            the decay ``gamma lambda`` of the actor's score trace (0 at an episode's first update)
         """
         obs_np, next_np, reward, terminated, done = self._latest_transition()
+        trace_decay = 0.0 if self.trace_restart else self.gamma * self.likelihood_ratio_lambda
+        self.trace_restart = False
         sigma, self.episode_return = td_scale_step(self.td_scaler, reward, self.gamma, terminated, self.episode_return)
         if done:
             self._start_episode()
-        return obs_np, self._obs_to_tensor(next_np), reward, 0.0 if terminated else self.gamma, sigma
+        return obs_np, self._obs_to_tensor(next_np), reward, 0.0 if terminated else self.gamma, sigma, trace_decay
 
     def _latest_transition(self) -> tuple[Any, Any, float, bool, bool]:
         """
@@ -177,7 +201,7 @@ class IRRLStepMixin(IRRLStateMixin):
         self._checked_obs = None if done else self._last_obs
         return obs_np, next_np, float(reward[0]), terminated, done
 
-    def _executed_sample(self, obs: PyTorchObs, buffer_action: np.ndarray) -> tuple[th.Tensor, th.Tensor]:
+    def _executed_sample(self, obs: PyTorchObs, buffer_action: np.ndarray) -> Acted:
         """
         Rebuild, with gradient, the reparameterised sample that produced ``buffer_action`` (used only when the
         step's action was not sampled by :meth:`_sample_action`, e.g. a transition written to the buffer by
@@ -188,7 +212,11 @@ class IRRLStepMixin(IRRLStateMixin):
         action = th.as_tensor(buffer_action, device=self.device).clamp(-1.0 + 1e-6, 1.0 - 1e-6)
         noise = ((th.atanh(action) - mean) * th.exp(-log_std)).detach()
         pre_tanh = mean + log_std.exp() * noise
-        return th.tanh(pre_tanh), squashed_gaussian_log_prob(pre_tanh, noise, log_std)
+        actions, log_prob = th.tanh(pre_tanh), squashed_gaussian_log_prob(pre_tanh, noise, log_std)
+        if self.likelihood_ratio_coef == 0.0:
+            return Acted(obs, actions, log_prob)
+        score = ((noise * th.exp(-log_std)).detach() * mean).sum(-1)
+        return Acted(obs, actions, log_prob, (score, th.tanh(mean.detach())))
 
     def _optimizer_steppers(self) -> tuple[FastAdamStep, FastAdamStep, FastAdamStep | None]:
         steppers = self._steppers
@@ -211,6 +239,15 @@ class IRRLStepMixin(IRRLStateMixin):
             mean = th.zeros_like(actions.detach()) if mean is None else mean.to(actions.dtype).reshape(actions.shape)
             self.residual_mean = mean
         return mean
+
+    def _actor_trace(self) -> list[th.Tensor]:
+        """The trace of the actor's scores (zeros at the start), in the actor parameters' order."""
+        trace = self.actor_trace
+        params = self._actor_params
+        if trace is None or len(trace) != len(params) or trace[0].dtype != params[0].dtype:
+            trace = [th.zeros_like(p.detach()) for p in params]
+            self.actor_trace = trace
+        return trace
 
     def _learning_rates(self) -> tuple[float, float, float]:
         """The actor, critic and temperature learning rates at the current progress."""
