@@ -6,17 +6,18 @@ from stable_baselines3.common.type_aliases import PyTorchObs
 __all__ = ["cat_obs"]
 
 
-def cat_obs(first: PyTorchObs, second: PyTorchObs) -> PyTorchObs:
+def cat_obs(first: PyTorchObs, *others: PyTorchObs) -> PyTorchObs:
     """
-    Stack two observation batches along the batch axis, so that ``s`` and ``s'`` go through a network in one
+    Stack observation batches along the batch axis, so that ``s`` and ``s'`` go through a network in one
     forward pass.
 
     :param first: a tensor, or a dict of tensors (``Dict`` observations)
-    :param second: of the same kind and keys as ``first``
-    :return: ``[first; second]``, per key for a dict
+    :param others: of the same kind and keys as ``first``
+    :return: ``[first; others...]``, per key for a dict
     """
     if isinstance(first, dict):
-        assert isinstance(second, dict)
-        return {key: th.cat((first[key], second[key])) for key in first}
-    assert isinstance(second, th.Tensor)
-    return th.cat((first, second))
+        dicts = [first, *others]
+        assert all(isinstance(batch, dict) for batch in dicts)
+        return {key: th.cat([batch[key] for batch in dicts]) for key in first}  # type: ignore[index]
+    assert all(isinstance(batch, th.Tensor) for batch in others)
+    return th.cat((first, *others))  # type: ignore[arg-type]

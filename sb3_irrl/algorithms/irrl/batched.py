@@ -217,8 +217,22 @@ class BatchedIRRL(StackedLearnersMixin):
         def q_one(obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor) -> th.Tensor:
             return critic_template(cat_obs(obs, next_obs), th.cat((actions, next_actions))).view(2)
 
-        def q_pair(obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor) -> th.Tensor:
-            return critic.call(q_one, obs, actions, next_obs, next_actions)  # type: ignore[return-value]
+        def q_three(
+            obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor, value_actions: th.Tensor
+        ) -> th.Tensor:
+            rows = cat_obs(obs, next_obs, obs)
+            return critic_template(rows, th.cat((actions, next_actions, value_actions))).view(3)
+
+        def q_pair(
+            obs: PyTorchObs,
+            actions: th.Tensor,
+            next_obs: PyTorchObs,
+            next_actions: th.Tensor,
+            value_actions: th.Tensor | None = None,
+        ) -> th.Tensor:
+            if value_actions is None:
+                return critic.call(q_one, obs, actions, next_obs, next_actions)  # type: ignore[return-value]
+            return critic.call(q_three, obs, actions, next_obs, next_actions, value_actions)  # type: ignore[return-value]
 
         first = learners[0]
         ent_coef = self._ent_coef()

@@ -47,7 +47,8 @@ LearnerValue: TypeAlias = float | th.Tensor
 #: ``sample(obs, noise) -> (action in [-1, 1], log_prob)``; ``noise=None`` draws it (one learner only)
 SampleFn: TypeAlias = Callable[[PyTorchObs, th.Tensor | None], tuple[th.Tensor, th.Tensor]]
 #: ``q_pair(obs, actions, next_obs, next_actions) -> (K, 2)``: ``Q(s, a)`` (with gradient) and ``Q(s', a')``
-QPairFn: TypeAlias = Callable[[PyTorchObs, th.Tensor, PyTorchObs, th.Tensor], th.Tensor]
+#: with ``value_actions`` a third column ``Q(s, value_actions)`` (no gradient is taken through it)
+QPairFn: TypeAlias = Callable[..., th.Tensor]
 
 
 class UpdateState(NamedTuple):
@@ -191,7 +192,7 @@ def irrl_update(
 
     :param state: the parameters, their steppers and the temperature
     :param sample: the actor's reparameterised sampler (used without gradient for the bootstrap action)
-    :param q_pair: the critic on ``[s; s']``
+    :param q_pair: the critic on ``[s; s']`` (and ``s`` again at the deterministic action with the likelihood-ratio term)
     :param obs: the observation acted on (the input of ``actions``)
     :param actions: the executed ``[-1, 1]`` sample, still attached to the actor's graph
     :param log_prob: its log-probability, attached to the actor's graph
@@ -221,13 +222,16 @@ def irrl_update(
     with th.inference_mode():
         next_actions, next_log_prob = sample(next_obs, next_noise)
     # One critic forward on [s; s']: column 0 carries the gradients, column 1 is the bootstrap (no gradient).
-    q_values = q_pair(obs, actions, next_obs, next_actions)
+    if score_inputs is None:
+        q_values = q_pair(obs, actions, next_obs, next_actions)
+    else:  # the state's value at the deterministic action in the same forward pass, a third row
+        q_values = q_pair(obs, actions, next_obs, next_actions, score_inputs.mean_actions)
     q_detached = q_values.detach()
     if stacked:
         q_float: LearnerValue = q_detached[:, 0].to(th.float64)
         q_next: LearnerValue = q_detached[:, 1].to(th.float64)
     else:
-        q_float, q_next = q_detached.view(-1).tolist()
+        q_float, q_next = q_detached.view(-1).tolist()[:2]
     log_prob_float = _learner_values(log_prob, stacked)
     next_log_prob_float = _learner_values(next_log_prob, stacked)
     target = reward + discount * (q_next - ent_coef * next_log_prob_float)
@@ -270,9 +274,7 @@ def irrl_update(
     if any(g is None for g in actor_grads):
         actor_grads = tuple(th.zeros_like(p) if g is None else g for p, g in zip(actor_params, actor_grads, strict=True))
     if score_inputs is not None and trace is not None:
-        with th.no_grad():
-            value = q_pair(obs, score_inputs.mean_actions, next_obs, next_actions)
-        v_state: LearnerValue = value[:, 0].to(th.float64) if stacked else float(value.view(-1)[0].item())
+        v_state: LearnerValue = q_detached[:, 2].to(th.float64) if stacked else float(q_detached.view(-1)[2].item())
         # the advantage of the executed action: the one-step return against the value of the deterministic action
         scale = -score_inputs.coef * (target - v_state)
         if isinstance(scale, th.Tensor):

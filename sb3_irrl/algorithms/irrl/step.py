@@ -118,8 +118,17 @@ class IRRLStepMixin(IRRLStateMixin):
         )
         critic, cat_obs = self.critic, self._cat_obs
 
-        def q_pair(obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor) -> th.Tensor:
-            return critic(cat_obs(obs, next_obs), th.cat((actions, next_actions))).view(1, 2)
+        def q_pair(
+            obs: PyTorchObs,
+            actions: th.Tensor,
+            next_obs: PyTorchObs,
+            next_actions: th.Tensor,
+            value_actions: th.Tensor | None = None,
+        ) -> th.Tensor:
+            if value_actions is None:
+                return critic(cat_obs(obs, next_obs), th.cat((actions, next_actions))).view(1, 2)
+            rows = cat_obs(obs, next_obs, obs)
+            return critic(rows, th.cat((actions, next_actions, value_actions))).view(1, 3)
 
         ent_coef = self._ent_coef_value()
         losses = irrl_update(
