@@ -217,11 +217,16 @@ class BatchedIRRL(StackedLearnersMixin):
         def q_one(obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor) -> th.Tensor:
             return critic_template(cat_obs(obs, next_obs), th.cat((actions, next_actions))).view(2)
 
-        def q_three(
-            obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor, value_actions: th.Tensor
+        def q_four(
+            obs: PyTorchObs,
+            actions: th.Tensor,
+            next_obs: PyTorchObs,
+            next_actions: th.Tensor,
+            value_actions: th.Tensor,
+            next_value_actions: th.Tensor,
         ) -> th.Tensor:
-            rows = cat_obs(obs, next_obs, obs)
-            return critic_template(rows, th.cat((actions, next_actions, value_actions))).view(3)
+            rows = cat_obs(obs, next_obs, obs, next_obs)
+            return critic_template(rows, th.cat((actions, next_actions, value_actions, next_value_actions))).view(4)
 
         def q_pair(
             obs: PyTorchObs,
@@ -229,14 +234,21 @@ class BatchedIRRL(StackedLearnersMixin):
             next_obs: PyTorchObs,
             next_actions: th.Tensor,
             value_actions: th.Tensor | None = None,
+            next_value_actions: th.Tensor | None = None,
         ) -> th.Tensor:
-            if value_actions is None:
+            if value_actions is None or next_value_actions is None:
                 return critic.call(q_one, obs, actions, next_obs, next_actions)  # type: ignore[return-value]
-            return critic.call(q_three, obs, actions, next_obs, next_actions, value_actions)  # type: ignore[return-value]
+            values = (value_actions, next_value_actions)
+            return critic.call(q_four, obs, actions, next_obs, next_actions, *values)  # type: ignore[return-value]
+
+        def sample_with_score(obs: PyTorchObs, noise: th.Tensor) -> tuple[th.Tensor, ...]:
+            return actor.call(actor_template.sample_with_score, obs, noise)  # type: ignore[return-value, arg-type]
 
         first = learners[0]
         ent_coef = self._ent_coef()
-        score_inputs = None if score is None else ScoreInputs(*score, first.likelihood_ratio_coef, trace_decay)
+        score_inputs = None
+        if score is not None:
+            score_inputs = ScoreInputs(*score, first.likelihood_ratio_coef, trace_decay, sample_with_score)
         losses = irrl_update(
             self._state,
             sample,

@@ -98,6 +98,8 @@ class ScoreInputs(NamedTuple):
     coef: float
     #: ``gamma lambda`` of the trace at this update per learner, 0 at an episode's first update
     trace_decay: "LearnerValue"
+    #: the actor's :meth:`~SquashedGaussianActor.sample_with_score` (the bootstrap sample and ``tanh(mu(s'))``)
+    sample_with_score: Callable[..., tuple[th.Tensor, ...]]
 
 
 class UpdateLosses(NamedTuple):
@@ -220,12 +222,15 @@ def irrl_update(
     critic_step.set_learning_rates(_rate_values(learning_rates[1]))
 
     with th.inference_mode():
-        next_actions, next_log_prob = sample(next_obs, next_noise)
+        if score_inputs is None:
+            next_actions, next_log_prob = sample(next_obs, next_noise)
+        else:
+            next_actions, next_log_prob, _, next_mean_actions = score_inputs.sample_with_score(next_obs, next_noise)
     # One critic forward on [s; s']: column 0 carries the gradients, column 1 is the bootstrap (no gradient).
     if score_inputs is None:
         q_values = q_pair(obs, actions, next_obs, next_actions)
-    else:  # the state's value at the deterministic action in the same forward pass, a third row
-        q_values = q_pair(obs, actions, next_obs, next_actions, score_inputs.mean_actions)
+    else:  # the values of s and s' at the deterministic actions in the same forward pass, rows 3 and 4
+        q_values = q_pair(obs, actions, next_obs, next_actions, score_inputs.mean_actions, next_mean_actions)
     q_detached = q_values.detach()
     if stacked:
         q_float: LearnerValue = q_detached[:, 0].to(th.float64)
@@ -274,9 +279,13 @@ def irrl_update(
     if any(g is None for g in actor_grads):
         actor_grads = tuple(th.zeros_like(p) if g is None else g for p, g in zip(actor_params, actor_grads, strict=True))
     if score_inputs is not None and trace is not None:
-        v_state: LearnerValue = q_detached[:, 2].to(th.float64) if stacked else float(q_detached.view(-1)[2].item())
+        if stacked:
+            v_state: LearnerValue = q_detached[:, 2].to(th.float64)
+            v_next: LearnerValue = q_detached[:, 3].to(th.float64)
+        else:
+            v_state, v_next = q_detached.view(-1).tolist()[2:]
         # the advantage of the executed action: the one-step return against the value of the deterministic action
-        scale = -score_inputs.coef * (target - v_state)
+        scale = -score_inputs.coef * (reward + discount * v_next - v_state)
         if isinstance(scale, th.Tensor):
             extra = [_per_learner(scale, z) * z for z in trace]
         else:

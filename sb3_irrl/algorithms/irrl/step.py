@@ -106,7 +106,9 @@ class IRRLStepMixin(IRRLStateMixin):
         obs, actions, log_prob, score = pending
         actor_step, critic_step, alpha_step = self._optimizer_steppers()
         params = (self._actor_params, self._critic_params, self._average_params)
-        score_inputs = None if score is None else ScoreInputs(*score, self.likelihood_ratio_coef, trace_decay)
+        score_inputs = None
+        if score is not None:
+            score_inputs = ScoreInputs(*score, self.likelihood_ratio_coef, trace_decay, self.actor.sample_with_score)
         state = UpdateState(
             *params,
             actor_step,
@@ -124,11 +126,12 @@ class IRRLStepMixin(IRRLStateMixin):
             next_obs: PyTorchObs,
             next_actions: th.Tensor,
             value_actions: th.Tensor | None = None,
+            next_value_actions: th.Tensor | None = None,
         ) -> th.Tensor:
-            if value_actions is None:
+            if value_actions is None or next_value_actions is None:
                 return critic(cat_obs(obs, next_obs), th.cat((actions, next_actions))).view(1, 2)
-            rows = cat_obs(obs, next_obs, obs)
-            return critic(rows, th.cat((actions, next_actions, value_actions))).view(1, 3)
+            rows = cat_obs(obs, next_obs, obs, next_obs)
+            return critic(rows, th.cat((actions, next_actions, value_actions, next_value_actions))).view(1, 4)
 
         ent_coef = self._ent_coef_value()
         losses = irrl_update(
