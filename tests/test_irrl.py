@@ -277,7 +277,7 @@ def test_one_update_matches_the_paper_equations(case: str, n_before: int, residu
 
 @pytest.mark.parametrize("n_before, first_of_episode", [(0, True), (4, False), (6, True), (7, False)])
 def test_likelihood_ratio_term_matches_by_hand(n_before: int, first_of_episode: bool) -> None:
-    # the actor's step is the paper's gradient plus -c A z: A = r + gamma (Q(s', a') - alpha log pi(a')) - Q(s, tanh mu)
+    # the actor's step is the paper's gradient plus -c A z: A = r + gamma Q(s', tanh mu(s')) - Q(s, tanh mu(s))
     # and z <- gamma lambda z + d log N(u; mu, sigma) / d theta at the executed pre-tanh sample u (sigma held),
     # restarted at every episode; episodes of 3 steps ending by termination
     coef, trace_lambda = 0.7, 0.6
@@ -319,18 +319,15 @@ def test_likelihood_ratio_term_matches_by_hand(n_before: int, first_of_episode: 
     critic_p = {k: v.double() for k, v in critic_before.items()}
     s = th.as_tensor(obs, dtype=th.float64).reshape(1, -1)
     s2 = th.as_tensor(next_obs, dtype=th.float64).reshape(1, -1)
-    alpha = math.exp(log_alpha_before)
     mean, log_std = ref_actor(actor_p, s)
     executed = (mean + log_std.exp() * noise).detach()
     score = th.distributions.Normal(mean, log_std.exp().detach()).log_prob(executed).sum()
     grads = th.autograd.grad(score, list(actor_p.values()), allow_unused=True)  # the log-std head: no gradient
     score_g = {name: th.zeros_like(p) if g is None else g for (name, p), g in zip(actor_p.items(), grads, strict=True)}
     with th.no_grad():
-        mean2, log_std2 = ref_actor(actor_p, s2)
-        pre2 = mean2 + log_std2.exp() * next_noise
-        bootstrap = ref_critic(critic_p, s2, th.tanh(pre2)) - alpha * ref_log_prob(mean2, log_std2, pre2)
-        target = reward + (0.0 if terminated else GAMMA) * float(bootstrap)
-        advantage = target - float(ref_critic(critic_p, s, th.tanh(mean)))
+        mean2, _ = ref_actor(actor_p, s2)
+        next_value = float(ref_critic(critic_p, s2, th.tanh(mean2)))
+        advantage = reward + (0.0 if terminated else GAMMA) * next_value - float(ref_critic(critic_p, s, th.tanh(mean)))
     decay = 0.0 if first_of_episode else GAMMA * trace_lambda
     assert model.actor_trace is not None and model.trace_restart == terminated
     after = dict(model.actor.named_parameters())

@@ -127,12 +127,12 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         (decaying exploration, as the decaying epsilon of DQN, Mnih et al. 2015); not in the IRRL paper; ``None``
         keeps the bound fixed
     :param likelihood_ratio_coef: ``c`` of a likelihood-ratio (score-function) term added to the actor's
-        gradient, ``-c A_t z_t``: ``A_t = r + gamma (Q(s', a') - alpha log pi(a'|s')) - Q(s, tanh mu(s))`` is the
-        one-step advantage of the executed action (the target of the critic's update against the value of the
-        deterministic action) and ``z_t = gamma lambda z_{t-1} + d log pi(a_t|s_t) / d theta`` the eligibility
-        trace of the executed actions' scores through the mean, restarted at every episode. The reparameterised
-        gradient ``dQ/da`` follows the critic's action slope, which is flat where the true return jumps (a collision
-        avoided or not by a few cm/s); this term follows the outcomes themselves, as the actor of a TD
+        gradient, ``-c A_t z_t``: ``A_t = r + gamma Q(s', tanh mu(s')) - Q(s, tanh mu(s))`` is the one-step
+        advantage of the executed action, the TD error of the critic's values at the deterministic actions (one
+        critic forward pass with the update's own), and ``z_t = gamma lambda z_{t-1} + d log pi(a_t|s_t) / d theta``
+        the eligibility trace of the executed actions' scores through the mean, restarted at every episode. The
+        reparameterised gradient ``dQ/da`` follows the critic's action slope, which is flat where the true return
+        jumps (a collision avoided or not by a few cm/s); this term follows the outcomes themselves, as the actor of a TD
         actor-critic does (Sutton and Barto 2018, section 13.5; Stream AC(lambda), Elsayed et al. 2024). Still one
         transition per update and no buffer (one parameter-sized trace per actor weight, saved with the model);
         not in the IRRL paper; 0 disables it; default: the policy's (AVG 0, crowd 0)
