@@ -763,7 +763,7 @@ def test_update_from_a_hand_written_transition_uses_the_executed_action() -> Non
     model.train(1, 1)
     q_bias_step = before["q.bias"] - model.critic.q.bias.detach()
     assert th.isfinite(q_bias_step).all() and q_bias_step.abs().item() > 0
-    rebuilt, _ = model._executed_sample(th.as_tensor(obs), action)
+    rebuilt = model._executed_sample(th.as_tensor(obs), action).actions
     np.testing.assert_allclose(rebuilt.detach().numpy(), action, atol=1e-5)
 
 
