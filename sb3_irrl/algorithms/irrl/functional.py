@@ -2,7 +2,8 @@
 
 :meth:`sb3_irrl.IRRL.train` and :class:`~sb3_irrl.algorithms.irrl.batched.BatchedIRRL` run the same functions of
 this module; only the forward passes they hand in differ (the learner's own modules, or the same modules called
-with ``K`` stacked parameter sets under :func:`torch.func.vmap`, see :class:`StackedModule`). The per-learner
+with ``K`` stacked parameter sets under :func:`torch.func.vmap`, see
+:class:`~sb3_irrl.algorithms.irrl.batched_state.StackedModule`). The per-learner
 numbers (reward, discount, TD scale, temperature, the losses) are *learner values*: a Python float for one
 learner, whose parameters have no learner axis, or a ``(K,)`` float64 tensor for ``K`` learners whose parameters,
 gradients and optimizer states carry a leading learner axis. The arithmetic on them is the same code, and
@@ -25,7 +26,6 @@ from typing import NamedTuple, TypeAlias
 
 import torch as th
 from stable_baselines3.common.type_aliases import PyTorchObs
-from torch import nn
 
 from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
 from sb3_irrl.common.td_scaling import ScaleTDError
@@ -34,7 +34,6 @@ __all__ = [
     "Acted",
     "LearnerValue",
     "ScoreInputs",
-    "StackedModule",
     "UpdateLosses",
     "UpdateState",
     "ar1_noise",
@@ -321,86 +320,3 @@ def _accumulate_score_trace(trace: Sequence[th.Tensor], inputs: ScoreInputs, act
     for z, grad in zip(trace, grads, strict=True):
         if grad is not None:
             z.add_(grad)
-
-
-class StackedModule:
-    """
-    ``K`` copies of one module architecture with their own parameters, run as one call under :func:`torch.func.vmap`.
-
-    The parameters are stacked on a leading learner axis (:func:`torch.func.stack_module_state`); they are leaf
-    tensors with gradient, so ``torch.autograd.grad`` of a sum over the learners gives the stacked per-learner
-    gradients. ``buffer_names`` lists the buffers that differ between the copies and that the forward pass reads
-    (the input normalizer's statistics), stacked too; the other buffers are shared constants. Each call swaps the
-    learner slices into ``template``'s parameter and buffer dicts (a lean ``functional_call``: a few dict writes).
-
-    :param modules: the ``K`` modules (same architecture); their values are copied
-    :param template: a module of the same architecture that runs the forward passes (a copy of ``modules[0]``
-        not used elsewhere)
-    :param buffer_names: the buffers to stack (dotted names)
-    """
-
-    def __init__(self, modules: Sequence[nn.Module], template: nn.Module, buffer_names: Sequence[str] = ()) -> None:
-        self.template = template
-        names = [name for name, _ in template.named_parameters()]
-        # The weights of nn.Linear layers are held as (K, in, out) leaves and handed to the module as their
-        # transposed (K, out, in) views: vmap's linear backward writes the weight gradient in that layout, so the
-        # gradients of the leaves come out contiguous and the fused optimizer step needs no copy of them.
-        self.transposed: list[bool] = []
-        for name in names:
-            module_name, _, attr = name.rpartition(".")
-            self.transposed.append(attr == "weight" and isinstance(template.get_submodule(module_name), nn.Linear))
-        self.params: list[th.Tensor] = [
-            self.stack(i, [m.get_parameter(name).detach() for m in modules]).requires_grad_(True)
-            for i, name in enumerate(names)
-        ]
-        self.buffer_names = list(buffer_names)
-        self.buffers = [th.stack([m.get_buffer(name).detach() for m in modules]) for name in self.buffer_names]
-        self._slots: list[tuple[dict[str, th.Tensor | None], str]] = []
-        for name in names:
-            module_name, _, attr = name.rpartition(".")
-            self._slots.append((template.get_submodule(module_name)._parameters, attr))  # type: ignore[arg-type]
-        for name in self.buffer_names:
-            module_name, _, attr = name.rpartition(".")
-            self._slots.append((template.get_submodule(module_name)._buffers, attr))  # type: ignore[arg-type]
-
-    def stack(self, i: int, tensors: Sequence[th.Tensor]) -> th.Tensor:
-        """
-        :param i: the parameter's index (``template.named_parameters()`` order)
-        :param tensors: one tensor per learner, shaped as the parameter (its value, or an optimizer moment)
-        :return: the stacked tensor in the layout of :attr:`params` ``[i]``
-        """
-        if self.transposed[i]:
-            return th.stack([t.t() for t in tensors])
-        return th.stack(list(tensors))
-
-    def unstack(self, i: int, stacked: th.Tensor, k: int) -> th.Tensor:
-        """
-        :param i: the parameter's index
-        :param stacked: a tensor in the layout of :attr:`params` ``[i]``
-        :param k: the learner
-        :return: learner ``k``'s slice, shaped as the parameter (a view)
-        """
-        return stacked[k].t() if self.transposed[i] else stacked[k]
-
-    def call(self, method: Callable[..., th.Tensor | tuple[th.Tensor, ...]], *args: object) -> object:
-        """
-        Run ``method`` (a bound method of ``template``, or any function of it) for every learner.
-
-        :param method: the function to run; it reads the template's parameters
-        :param args: its arguments, each with a leading learner axis (tensors or dicts of tensors)
-        :return: its outputs, with a leading learner axis
-        """
-        slots = self._slots
-
-        def run(tensors: list[th.Tensor], *inputs: object) -> object:
-            saved = [slot[attr] for slot, attr in slots]
-            for (slot, attr), value in zip(slots, tensors, strict=True):
-                slot[attr] = value
-            try:
-                return method(*inputs)
-            finally:
-                for (slot, attr), value in zip(slots, saved, strict=True):  # type: ignore[assignment]
-                    slot[attr] = value
-
-        params = [p.transpose(1, 2) if t else p for p, t in zip(self.params, self.transposed, strict=True)]
-        return th.func.vmap(run)([*params, *self.buffers], *args)
