@@ -76,6 +76,14 @@ def squashed_gaussian_log_prob(pre_tanh: th.Tensor, noise: th.Tensor, log_std: t
     return (2.0 * (pre_tanh + F.softplus(-2.0 * pre_tanh)) - log_std).sum(-1) + const
 
 
+def score_parts(mean: th.Tensor, log_std: th.Tensor, noise: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """
+    :return: the score surrogate ``sum_i (eps_i / sigma_i) mu_i`` (``eps / sigma`` detached; its gradient is
+        ``d log pi(a|s) / d theta`` through the mean at the sample ``tanh(mu + sigma eps)``) and ``tanh(mu)`` (detached)
+    """
+    return ((noise * th.exp(-log_std)).detach() * mean).sum(-1), th.tanh(mean.detach())
+
+
 def clip_norm_torch(vector: th.Tensor, max_norm: float) -> th.Tensor:
     """
     Scale ``vector`` (last axis) down so that its L2 norm is at most ``max_norm`` (differentiable everywhere).
@@ -280,9 +288,8 @@ class SquashedGaussianActor(BasePolicy):
         """
         mean, log_std = self.dist_params(obs)
         pre_tanh = mean + log_std.exp() * noise
-        score = ((noise * th.exp(-log_std)).detach() * mean).sum(-1)
         log_prob = squashed_gaussian_log_prob(pre_tanh, noise, log_std)
-        return th.tanh(pre_tanh), log_prob, score, th.tanh(mean.detach())
+        return th.tanh(pre_tanh), log_prob, *score_parts(mean, log_std, noise)
 
     def forward(self, obs: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         if deterministic:

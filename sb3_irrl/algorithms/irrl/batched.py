@@ -20,7 +20,7 @@ its own learning rate and bias corrections (:class:`~sb3_irrl.algorithms.irrl.fa
 """
 
 from collections.abc import Callable, Sequence
-from typing import TypeVar, cast
+from typing import Any, TypeVar, cast
 
 import numpy as np
 import torch as th
@@ -214,32 +214,11 @@ class BatchedIRRL(StackedLearnersMixin):
         def sample(obs: PyTorchObs, noise: th.Tensor | None) -> tuple[th.Tensor, th.Tensor]:
             return actor.call(actor_template.sample, obs, noise)  # type: ignore[return-value, arg-type]
 
-        def q_one(obs: PyTorchObs, actions: th.Tensor, next_obs: PyTorchObs, next_actions: th.Tensor) -> th.Tensor:
-            return critic_template(cat_obs(obs, next_obs), th.cat((actions, next_actions))).view(2)
+        def q_one(*rows: Any) -> th.Tensor:  # one learner's (obs, actions) pairs, one critic forward pass
+            return critic_template(cat_obs(*rows[0::2]), th.cat(rows[1::2])).view(-1)
 
-        def q_four(
-            obs: PyTorchObs,
-            actions: th.Tensor,
-            next_obs: PyTorchObs,
-            next_actions: th.Tensor,
-            value_actions: th.Tensor,
-            next_value_actions: th.Tensor,
-        ) -> th.Tensor:
-            rows = cat_obs(obs, next_obs, obs, next_obs)
-            return critic_template(rows, th.cat((actions, next_actions, value_actions, next_value_actions))).view(4)
-
-        def q_pair(
-            obs: PyTorchObs,
-            actions: th.Tensor,
-            next_obs: PyTorchObs,
-            next_actions: th.Tensor,
-            value_actions: th.Tensor | None = None,
-            next_value_actions: th.Tensor | None = None,
-        ) -> th.Tensor:
-            if value_actions is None or next_value_actions is None:
-                return critic.call(q_one, obs, actions, next_obs, next_actions)  # type: ignore[return-value]
-            values = (value_actions, next_value_actions)
-            return critic.call(q_four, obs, actions, next_obs, next_actions, *values)  # type: ignore[return-value]
+        def q_rows(*rows: Any) -> th.Tensor:
+            return critic.call(q_one, *rows)  # type: ignore[return-value]
 
         def sample_with_score(obs: PyTorchObs, noise: th.Tensor) -> tuple[th.Tensor, ...]:
             return actor.call(actor_template.sample_with_score, obs, noise)  # type: ignore[return-value, arg-type]
@@ -252,7 +231,7 @@ class BatchedIRRL(StackedLearnersMixin):
         losses = irrl_update(
             self._state,
             sample,
-            q_pair,
+            q_rows,
             obs,
             actions,
             log_prob,

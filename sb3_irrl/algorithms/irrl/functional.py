@@ -45,9 +45,9 @@ __all__ = [
 LearnerValue: TypeAlias = float | th.Tensor
 #: ``sample(obs, noise) -> (action in [-1, 1], log_prob)``; ``noise=None`` draws it (one learner only)
 SampleFn: TypeAlias = Callable[[PyTorchObs, th.Tensor | None], tuple[th.Tensor, th.Tensor]]
-#: ``q_pair(obs, actions, next_obs, next_actions) -> (K, 2)``: ``Q(s, a)`` (with gradient) and ``Q(s', a')``
-#: with ``value_actions`` a third column ``Q(s, value_actions)`` (no gradient is taken through it)
-QPairFn: TypeAlias = Callable[..., th.Tensor]
+#: ``q_rows(obs_1, actions_1, obs_2, actions_2, ...) -> (K, n)``: the critic on ``n`` (observation, action) rows
+#: in one forward pass
+QRowsFn: TypeAlias = Callable[..., th.Tensor]
 
 
 class UpdateState(NamedTuple):
@@ -168,7 +168,7 @@ def td_scale_step(
 def irrl_update(
     state: UpdateState,
     sample: SampleFn,
-    q_pair: QPairFn,
+    q_rows: QRowsFn,
     obs: PyTorchObs,
     actions: th.Tensor,
     log_prob: th.Tensor,
@@ -193,7 +193,8 @@ def irrl_update(
 
     :param state: the parameters, their steppers and the temperature
     :param sample: the actor's reparameterised sampler (used without gradient for the bootstrap action)
-    :param q_pair: the critic on ``[s; s']`` (and ``s`` again at the deterministic action with the likelihood-ratio term)
+    :param q_rows: the critic on the rows ``(s, a), (s', a')`` (and ``(s, tanh mu(s)), (s', tanh mu(s'))`` with the
+        likelihood-ratio term)
     :param obs: the observation acted on (the input of ``actions``)
     :param actions: the executed ``[-1, 1]`` sample, still attached to the actor's graph
     :param log_prob: its log-probability, attached to the actor's graph
@@ -227,9 +228,9 @@ def irrl_update(
             next_actions, next_log_prob, _, next_mean_actions = score_inputs.sample_with_score(next_obs, next_noise)
     # One critic forward on [s; s']: column 0 carries the gradients, column 1 is the bootstrap (no gradient).
     if score_inputs is None:
-        q_values = q_pair(obs, actions, next_obs, next_actions)
+        q_values = q_rows(obs, actions, next_obs, next_actions)
     else:  # the values of s and s' at the deterministic actions in the same forward pass, rows 3 and 4
-        q_values = q_pair(obs, actions, next_obs, next_actions, score_inputs.mean_actions, next_mean_actions)
+        q_values = q_rows(obs, actions, next_obs, next_actions, obs, score_inputs.mean_actions, next_obs, next_mean_actions)
     q_detached = q_values.detach()
     if stacked:
         q_float: LearnerValue = q_detached[:, 0].to(th.float64)

@@ -8,7 +8,7 @@ from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.type_aliases import PyTorchObs
 
-from sb3_irrl.algorithms.irrl.actor_critic import squashed_gaussian_log_prob
+from sb3_irrl.algorithms.irrl.actor_critic import score_parts, squashed_gaussian_log_prob
 from sb3_irrl.algorithms.irrl.fast_adam import FastAdamStep
 from sb3_irrl.algorithms.irrl.functional import (
     Acted,
@@ -120,24 +120,14 @@ class IRRLStepMixin(IRRLStateMixin):
         )
         critic, cat_obs = self.critic, self._cat_obs
 
-        def q_pair(
-            obs: PyTorchObs,
-            actions: th.Tensor,
-            next_obs: PyTorchObs,
-            next_actions: th.Tensor,
-            value_actions: th.Tensor | None = None,
-            next_value_actions: th.Tensor | None = None,
-        ) -> th.Tensor:
-            if value_actions is None or next_value_actions is None:
-                return critic(cat_obs(obs, next_obs), th.cat((actions, next_actions))).view(1, 2)
-            rows = cat_obs(obs, next_obs, obs, next_obs)
-            return critic(rows, th.cat((actions, next_actions, value_actions, next_value_actions))).view(1, 4)
+        def q_rows(*rows: Any) -> th.Tensor:  # (obs, actions) pairs, one critic forward pass
+            return critic(cat_obs(*rows[0::2]), th.cat(rows[1::2])).view(1, -1)
 
         ent_coef = self._ent_coef_value()
         losses = irrl_update(
             state,
             self.actor.sample,
-            q_pair,
+            q_rows,
             obs,
             actions,
             log_prob,
@@ -227,8 +217,7 @@ class IRRLStepMixin(IRRLStateMixin):
         actions, log_prob = th.tanh(pre_tanh), squashed_gaussian_log_prob(pre_tanh, noise, log_std)
         if self.likelihood_ratio_coef == 0.0:
             return Acted(obs, actions, log_prob)
-        score = ((noise * th.exp(-log_std)).detach() * mean).sum(-1)
-        return Acted(obs, actions, log_prob, (score, th.tanh(mean.detach())))
+        return Acted(obs, actions, log_prob, score_parts(mean, log_std, noise))
 
     def _optimizer_steppers(self) -> tuple[FastAdamStep, FastAdamStep, FastAdamStep | None]:
         steppers = self._steppers
