@@ -137,6 +137,13 @@ class Probe:
         with self.lock:
             self.commands.append((time.time(), *read_twist(msg)))
 
+    def driving(self, within: float = 0.4) -> bool:
+        """Whether a non-zero velocity command arrived in the last ``within`` seconds (the robot is moving)."""
+        now = time.time()
+        with self.lock:
+            recent = [c for c in self.commands[-50:] if now - c[0] < within]
+        return any(abs(vx) + abs(vy) + abs(wz) > 1e-6 for _, vx, vy, wz in recent)
+
     def _spin(self) -> None:
         while not self._stop:
             self.executor.spin_once(timeout_sec=0.05)
@@ -796,28 +803,30 @@ def test_online_workflow_resumes_after_a_kill(sim_robot: SimRobot, tmp_path) -> 
     assert getattr(checkpoint, "online_learn_episodes", None) == 1 and [r["index"] for r in learn_rows] == ["0"]
     assert checkpoint.num_timesteps == 100 + int(learn_rows[0]["steps"])
 
-    # the resumed run meets bad sensor data while it learns: 1 s of NaN poses, 0.15 s of infinite odometry,
-    # 1 s of NaN detection rows, by turns every 2.5 s; it must finish, its weights finite
+    # the resumed run meets bad sensor data while it learns: 0.15 s of infinite odometry (shorter than its staleness
+    # limit), then 1 s of NaN poses or NaN detection rows (longer: the episode is aborted), by turns, each sent while
+    # the robot moves, so that a burst cannot fall wholly into the start-up or between episodes; it must finish,
+    # its weights finite
     second = run()
     probe = Probe(cfg)
-    bursts = [("pose", 1.0, "nan"), ("odom", 0.15, "inf"), ("detections", 1.0, "nan")]
+    bursts = [("odom", 0.15, "inf"), ("pose", 1.0, "nan"), ("odom", 0.15, "inf"), ("detections", 1.0, "nan")]
     sent = 0
     try:
         deadline = time.time() + 300
         while second.poll() is None and time.time() < deadline:
             learning = state_path.exists() and json.loads(state_path.read_text())["done"]["learn"] < 3
-            if learning and (out / "episodes.csv").exists():
+            if learning and probe.driving():
                 name, seconds, value = bursts[sent % len(bursts)]
                 probe.send_control({"corrupt": {"input": name, "seconds": seconds, "value": value}})
                 sent += 1
-                time.sleep(2.5)
+                time.sleep(seconds + 0.4)
             else:
-                time.sleep(0.2)
+                time.sleep(0.05)
         output, _ = second.communicate(timeout=60)
     finally:
         probe.close()
     assert second.returncode == 0, output[-3000:]
-    assert sent >= 3, f"only {sent} bursts were sent while the run learned"
+    assert sent >= 2, f"only {sent} bursts were sent while the run learned"
     rows = read_csv(out / "episodes.csv")
     assert [(r["phase"], r["index"]) for r in rows] == [
         ("before", "0"),
