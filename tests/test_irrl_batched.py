@@ -114,6 +114,18 @@ def test_batched_likelihood_ratio_trace_matches_separate_runs_and_is_saved(float
     assert_same_state(learner_state(batched.to_irrl(1)), learner_state(loaded))
 
 
+def test_batched_stacks_carry_no_autograd_graph() -> None:
+    batched = BatchedIRRL.from_seeds(lambda seed: crowd_model(seed, likelihood_ratio_coef=1.0), [0, 1])
+    batched.learn(40)
+    stacks = {"average": batched._average, "trace": batched._actor_trace or []}
+    assert stacks["average"] and stacks["trace"]
+    assert {name: [t.grad_fn is not None for t in tensors] for name, tensors in stacks.items()} == {
+        name: [False] * len(tensors) for name, tensors in stacks.items()
+    }
+    batched.sync()
+    assert all(p.grad_fn is None for learner in batched.learners for p in learner._average_params)
+
+
 def test_batched_box_learners_match_separate_runs() -> None:
     # float32 (SB3 preprocesses Box observations to float32): equal up to float32 rounding, which the updates amplify
     seeds, steps = [5, 6], 30

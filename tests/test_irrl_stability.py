@@ -261,6 +261,25 @@ def test_averaged_actor_is_the_moving_average_of_the_online_actor_and_deploys() 
     assert np.abs(online - expected).max() > 1e-4  # the two differ after 300 updates
 
 
+def test_averaged_actor_and_residual_mean_carry_no_autograd_graph() -> None:
+    """The averaged weights follow the actor without gradient: an autograd chain would grow by a node every step."""
+    model = IRRL(
+        "MlpPolicy",
+        LinearTask(),
+        seed=0,
+        actor_averaging=0.05,
+        residual_penalty=0.1,
+        residual_penalty_mean_rate=0.01,
+        likelihood_ratio_coef=1.0,
+        policy_kwargs={"net_arch": [16, 16]},
+    )
+    model.learn(60)
+    graphs = [name for name, t in model.policy.state_dict(keep_vars=True).items() if t.grad_fn is not None]
+    assert graphs == []
+    assert all(p.grad_fn is None and not p.requires_grad for p in model._average_params)
+    assert model.residual_mean is not None and model.residual_mean.grad_fn is None
+
+
 def test_averaged_actor_rejects_a_bad_rate() -> None:
     for bad in (-0.1, 1.5):
         with pytest.raises(ValueError, match="actor_averaging"):

@@ -294,10 +294,12 @@ def irrl_update(
 
     if not burn_in:
         actor_step.step(actor_grads)  # type: ignore[arg-type]
-        if state.average_params:
-            th._foreach_lerp_(state.average_params, actor_params, actor_averaging)  # type: ignore[call-overload]
-        if residual_mean is not None:
-            residual_mean.lerp_(actions.detach(), residual_mean_rate)
+        # without gradient: an in-place lerp toward parameters that require it would chain one autograd node per step
+        with th.no_grad():
+            if state.average_params:
+                th._foreach_lerp_(state.average_params, actor_params, actor_averaging)  # type: ignore[call-overload]
+            if residual_mean is not None:
+                residual_mean.lerp_(actions.detach(), residual_mean_rate)
     critic_step.step(critic_grads)  # type: ignore[arg-type]
     ent_coef_loss: LearnerValue = th.zeros_like(reward) if isinstance(reward, th.Tensor) else 0.0
     log_ent_coef = state.log_ent_coef
