@@ -80,7 +80,7 @@ def test_configs_are_package_data():
 def test_every_config_builds_a_model_that_starts_at_the_base(algo, human_policy):
     hp = load_hyperparams(algo, human_policy)
     assert hp.env_id == ENV_IDS[human_policy]
-    assert hp.n_timesteps == 60_000
+    assert hp.n_timesteps == (15_000 if algo == "irrl" else 60_000)  # IRRL's: the budget its defaults were measured at
     assert hp.policy == "GNNPolicy"
     assert hp.wrapper_kwargs == {"base_policy": "sfm", "residual_scale": 0.3}
     assert hp.monitor_kwargs == {"info_keywords": ("is_success",)}
@@ -111,7 +111,8 @@ def test_irrl_values_per_pedestrian_model():
     for human_policy in ("sfm", "orca"):
         kwargs = load_hyperparams("irrl", human_policy).model_kwargs()
         assert kwargs["learning_rate"] == pytest.approx(1e-3)
-        for key in ("ent_coef", "noise_correlation", "actor_averaging", "residual_penalty", "policy_kwargs"):
+        keys = ("ent_coef", "noise_correlation", "actor_averaging", "residual_penalty", "policy_kwargs")
+        for key in (*keys, "likelihood_ratio_coef", "likelihood_ratio_lambda"):
             assert kwargs[key] == CROWD_DEFAULTS[key], key
         # the actor's decaying rate is left to IRRL's default (rl-zoo3 cannot express it for this key)
         assert "actor_learning_rate" not in kwargs

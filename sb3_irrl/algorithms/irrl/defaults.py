@@ -31,8 +31,9 @@ AVG_DEFAULTS: dict[str, Any] = {
 #: The residual crowd-navigation settings (GNNPolicy): a slower actor than critic whose rate decays linearly to 0
 #: over ``learn()``'s budget, Adam's usual momentum, a soft log-std bound, online input normalization, a critic whose
 #: GATv2 readout cannot attend only to the robot, temporally correlated exploration, a weak L2 pull of the residual
-#: toward the base (it stops the drift away from good policies) and an averaged actor for deployment
-#: (measured: docs/results.md).
+#: toward the base (it stops the drift away from good policies), an averaged actor for deployment and the
+#: likelihood-ratio actor term with its score trace (the outcomes of the explored actions move the policy, not only
+#: the critic's action slope); measured at ``learn(15_000)``: docs/results.md.
 CROWD_DEFAULTS: dict[str, Any] = {
     "learning_rate": 1e-3,
     "actor_learning_rate": LinearSchedule(3e-4, 0.0, 1.0),
@@ -41,8 +42,8 @@ CROWD_DEFAULTS: dict[str, Any] = {
     "actor_averaging": 1e-4,
     "residual_penalty": 0.01,
     "residual_penalty_mean_rate": 0.0,
-    "likelihood_ratio_coef": 0.0,
-    "likelihood_ratio_lambda": 0.0,
+    "likelihood_ratio_coef": 1.0,
+    "likelihood_ratio_lambda": 0.8,
     "policy_kwargs": {
         "log_std_init": -2.0,
         "log_std_min": -5.0,
