@@ -135,9 +135,9 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         jumps (a collision avoided or not by a few cm/s); this term follows the outcomes themselves, as the actor of a TD
         actor-critic does (Sutton and Barto 2018, section 13.5; Stream AC(lambda), Elsayed et al. 2024). Still one
         transition per update and no buffer (one parameter-sized trace per actor weight, saved with the model);
-        not in the IRRL paper; 0 disables it; default: the policy's (AVG 0, crowd 0)
+        not in the IRRL paper; 0 disables it; default: the policy's (AVG 0, crowd 1)
     :param likelihood_ratio_lambda: ``lambda`` of that trace, in ``[0, 1)``; default: the policy's (AVG 0,
-        crowd 0)
+        crowd 0.8)
     :param td_min_variance: lower bound of ``sigma_delta^2`` (numerical guard of
         :class:`~sb3_irrl.common.td_scaling.ScaleTDError`)
     :param flush_denormal: call ``torch.set_flush_denormal(True)`` when ``learn()`` starts (process-wide; avoids
