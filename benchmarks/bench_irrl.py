@@ -7,7 +7,8 @@ Both algorithms learn on the same residual task (circle crossing, 5 ORCA pedestr
 * ``irrl``: :class:`sb3_irrl.IRRL` with ``GNNPolicy`` at its defaults (one update per step on the latest
   transition; with the stabilisers: input normalization, averaged actor, soft log-std bound, sighted readout);
 * ``irrl_paper``: the same with the stabilisers off (the paper's learner: plain readout, clamped log-std, no
-  normalization, no averaging), side by side, to show what the stabilisers cost;
+  normalization, no averaging, no residual penalty, no likelihood-ratio term), side by side, to show what the
+  stabilisers cost;
 * ``sac``: stock SB3 SAC with its defaults (buffer 1e6, batch 256, twin critics, target networks) and
   ``MultiInputPolicy`` + ``GATv2Extractor`` (``include_base_action=True``, so it sees the base action too);
 * ``--env pendulum`` runs the same comparison on Pendulum-v1 with ``MlpPolicy``.
@@ -73,7 +74,8 @@ def make_model(algo: str, env_name: str, hidden_dim: int, net_arch: list[int], s
         kwargs.update(log_std_bound="clamp", normalize_inputs=False)
         if env_name != "pendulum":
             kwargs["features_extractor_kwargs"].update(robot_skip=False, robot_self_loop=True)
-        return IRRL(policy, env, seed=seed, actor_averaging=0.0, noise_correlation=0.0, policy_kwargs=kwargs)
+        off = {"actor_averaging": 0.0, "noise_correlation": 0.0, "residual_penalty": 0.0, "likelihood_ratio_coef": 0.0}
+        return IRRL(policy, env, seed=seed, policy_kwargs=kwargs, **off)
     return SAC(policy, env, seed=seed, policy_kwargs=kwargs, device="cpu")
 
 
