@@ -106,7 +106,8 @@ def test_batched_likelihood_ratio_trace_matches_separate_runs_and_is_saved(float
         assert a.actor_trace is not None and b.actor_trace is not None
         assert max(float(z.abs().max()) for z in a.actor_trace) > 1e-3
         assert max(float((za - zb).abs().max()) for za, zb in zip(a.actor_trace, b.actor_trace, strict=True)) <= 1e-9
-    assert max_parameter_gap(separate[0], crowd_model(0).learn(steps)) > 1e-6  # the term changes the learning
+    without = crowd_model(0, likelihood_ratio_coef=0.0).learn(steps)
+    assert max_parameter_gap(separate[0], without) > 1e-6  # the term changes the learning
     batched.save(1, str(tmp_path / "seed1.zip"))
     env = ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), SocialForcePolicy())
     loaded = IRRL.load(tmp_path / "seed1.zip", env=env)
