@@ -13,6 +13,11 @@ interleaved blocks and the median of the block means is reported (robust to the 
 machine). ``speedup = separate / batched`` is the throughput gain; ``ratio_vs_one = batched(K) / separate(1)`` is
 the cost of ``K`` batched learners in units of one learner.
 
+The floor the learner state sets (``state_passes_ms``): at the defaults each update streams the stacked state of
+every learner (weights, gradients, Adam moments, averaged actor, score trace: about 5.7 MiB per learner) through
+the optimizer-side passes alone; once ``K`` learners' state outgrows the last-level cache these passes run at memory
+bandwidth and grow linearly with ``K``, whatever the networks cost.
+
 Peak memory: ``BatchedIRRL`` with ``K = 1`` and ``K = 16`` (and one plain IRRL) trained for ``--mem-steps`` steps,
 each in a fresh subprocess (``ru_maxrss``).
 
@@ -60,6 +65,49 @@ def time_batched(batched: BatchedIRRL, steps: int) -> float:
     start = time.perf_counter()
     batched.learn(steps, reset_num_timesteps=False)
     return (time.perf_counter() - start) / steps * 1e3
+
+
+def state_passes_ms(k: int, repeats: int = 15) -> tuple[float, float]:
+    """
+    The floor that the learner state sets on one batched update: the passes an IRRL update at the defaults makes
+    over the stacked state of ``k`` learners, alone (no network): the score trace's decay and addition, the
+    likelihood-ratio term added to the actor's gradients, the critic's TD scale, the fused Adam steps of actor and
+    critic, the averaged actor's moving average. The caches are flushed before each timing (a 64 MiB pass), as the
+    networks' own passes flush them in a real step.
+
+    :return: the state's size [MiB] (weights, gradients, Adam moments, averaged actor, score trace) and the median
+        time of those passes [ms]
+    """
+    model = make_model(0)
+    actor_shapes = [tuple(p.shape) for p in model.actor.parameters()]
+    critic_shapes = [tuple(p.shape) for p in model.critic.parameters()]
+
+    def stacked(shapes: list[tuple[int, ...]]) -> list[th.Tensor]:
+        return [th.randn(k, *shape) * 0.01 for shape in shapes]
+
+    actor, critic = stacked(actor_shapes), stacked(critic_shapes)
+    actor_grads, critic_grads = stacked(actor_shapes), stacked(critic_shapes)
+    moments = [[th.zeros_like(p) for p in params] for params in (actor, actor, critic, critic)]
+    average, trace = [p.clone() for p in actor], [th.zeros_like(p) for p in actor]
+    steps = [[th.tensor(1.0) for _ in params] for params in (actor, critic)]
+    flush = th.zeros(16 * 2**20)
+    adam = {"beta1": 0.9, "beta2": 0.999, "weight_decay": 0.0, "eps": 1e-8, "amsgrad": False, "maximize": False}
+    times = []
+    for _ in range(repeats):
+        flush.add_(1.0)
+        start = time.perf_counter()
+        th._foreach_mul_(trace, 0.792)
+        th._foreach_add_(trace, actor_grads)
+        th._foreach_add_(actor_grads, trace, alpha=0.1)
+        th._foreach_mul_(critic_grads, 0.5)
+        th._fused_adam_(actor, actor_grads, moments[0], moments[1], [], steps[0], lr=1e-4, **adam)
+        th._fused_adam_(critic, critic_grads, moments[2], moments[3], [], steps[1], lr=1e-3, **adam)
+        th._foreach_lerp_(average, actor, 1e-4)
+        times.append((time.perf_counter() - start) * 1e3)
+    n_actor = sum(p.numel() for p in actor)
+    n_critic = sum(p.numel() for p in critic)
+    size_mib = (6 * n_actor + 4 * n_critic) * 4 / 2**20
+    return size_mib, statistics.median(times)
 
 
 def peak_rss_mib() -> float:
@@ -121,6 +169,7 @@ def main() -> None:
                     times[name].append(time_batched(batched, args.block))
         row = {"k": k, **{f"{name}_ms": statistics.median(values) for name, values in times.items()}}
         row["speedup"] = row["separate_ms"] / row["batched_ms"]
+        row["state_mib"], row["state_passes_ms"] = state_passes_ms(k)
         rows.append(row)
         print(
             f"K={k:3d}  separate {row['separate_ms']:8.2f} ms/step  batched {row['batched_ms']:8.2f} ms/step  "
@@ -134,12 +183,15 @@ def main() -> None:
         row["batched_ms_per_learner"] = row["batched_ms"] / row["k"]
     memory = [peak_memory(k, args.mem_steps) for k in (0, 1, 16)]
 
-    print("\n| K | K separate (ms/round) | batched (ms/step) | batched / one learner | throughput gain |")
-    print("|---|---|---|---|---|")
+    print(
+        "\n| K | K separate (ms/round) | batched (ms/step) | batched / one learner | throughput gain "
+        "| learner state (MiB) | its passes alone (ms) |"
+    )
+    print("|---|---|---|---|---|---|---|")
     for row in rows:
         print(
             f"| {row['k']} | {row['separate_ms']:.1f} | {row['batched_ms']:.1f} | {row['ratio_vs_one']:.2f}x | "
-            f"{row['speedup']:.2f}x |"
+            f"{row['speedup']:.2f}x | {row['state_mib']:.1f} | {row['state_passes_ms']:.1f} |"
         )
     print(
         "\npeak RSS (MiB): "
