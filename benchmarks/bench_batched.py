@@ -14,7 +14,7 @@ machine). ``speedup = separate / batched`` is the throughput gain; ``ratio_vs_on
 the cost of ``K`` batched learners in units of one learner.
 
 The floor the learner state sets (``state_passes_ms``): at the defaults each update streams the stacked state of
-every learner (weights, gradients, Adam moments, averaged actor, score trace: about 5.7 MiB per learner) through
+every learner (weights, gradients, Adam moments, averaged actor, score trace: about 6.4 MiB per learner) through
 the optimizer-side passes alone; once ``K`` learners' state outgrows the last-level cache these passes run at memory
 bandwidth and grow linearly with ``K``, whatever the networks cost.
 
