@@ -4,7 +4,8 @@ Every seed is the design card's learner, ``IRRL("GNNPolicy", ResidualActionWrapp
 SocialForcePolicy()), seed=s)``, all of them stepped in lockstep for ``--steps`` environment steps; then each seed is
 exported as a standard IRRL ``.zip`` and its final deterministic policy (the averaged actor) is evaluated on the
 first ``--final-cases`` CrowdNav test cases. ``--hyperparams`` (JSON) adds IRRL constructor arguments to every
-seed; ``--every K`` draws each seed's learning curve (the first 100 test cases every K of its training episodes).
+seed (learning rates may be rl-zoo3's ``"lin_<v>"`` schedules); ``--every K`` draws each seed's learning curve
+(the first 100 test cases every K of its training episodes).
 Writes one JSON per seed (``experiments/defaults_check.py``'s format, so ``defaults_check.py --summarize`` draws
 the table and the curves), ``summary.json`` and ``table.md`` (per-seed rows, mean and standard deviation), and the
 wall time beside the estimate for separate runs (one separate learner timed for ``--probe-steps`` steps in the
@@ -46,6 +47,7 @@ def main() -> None:
     from sb3_irrl.controllers import SocialForcePolicy
     from sb3_irrl.envs import CrowdNavEnv
     from sb3_irrl.evaluation import evaluate_navigation
+    from sb3_irrl.experiments.hyperparams import parse_schedules
     from sb3_irrl.wrappers import ResidualActionWrapper
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -59,6 +61,7 @@ def main() -> None:
     parser.add_argument("--out", default=os.path.join("experiments", "results", "batched"))
     args = parser.parse_args()
     hyperparams: dict[str, Any] = json.loads(args.hyperparams)
+    constructor_kwargs = parse_schedules(hyperparams)
     torch.set_num_threads(1)
     seeds = parse_seeds(args.seeds)
     os.makedirs(args.out, exist_ok=True)
@@ -67,7 +70,7 @@ def main() -> None:
         return ResidualActionWrapper(CrowdNavEnv(human_policy=args.human_policy), SocialForcePolicy())
 
     def make_model(seed: int) -> IRRL:
-        return IRRL("GNNPolicy", make_env(), seed=seed, **hyperparams)
+        return IRRL("GNNPolicy", make_env(), seed=seed, **constructor_kwargs)
 
     probe = make_model(seeds[0])
     started = time.perf_counter()

@@ -155,6 +155,21 @@ def test_zoo_strings_are_preprocessed(tmp_path):
     assert hp.wrapper_kwargs == {} and hp.env_wrappers == ()
 
 
+def test_schedule_strings_outside_a_config():
+    """``--hyperparams`` JSON of the experiment scripts reads learning rates as the zoo configs do."""
+    from sb3_irrl.experiments.hyperparams import parse_schedules
+
+    given = {"actor_learning_rate": "lin_1.5e-4", "learning_rate": 1e-3, "likelihood_ratio_coef": 5.0}
+    parsed = parse_schedules(given)
+    schedule = parsed["actor_learning_rate"]
+    assert isinstance(schedule, LinearSchedule)
+    assert schedule(1.0) == pytest.approx(1.5e-4) and schedule(0.5) == pytest.approx(7.5e-5) and schedule(0.0) == 0.0
+    assert parsed["learning_rate"] == 1e-3 and parsed["likelihood_ratio_coef"] == 5.0
+    assert given["actor_learning_rate"] == "lin_1.5e-4"  # the caller's dict is not changed
+    with pytest.raises(ValueError, match="actor_learning_rate: schedule string must look like 'lin_1e-3'"):
+        parse_schedules({"actor_learning_rate": "exp_1e-3"})
+
+
 def test_bad_input_gives_clear_errors(tmp_path):
     with pytest.raises(ValueError, match="unknown algo 'dqn'"):
         load_hyperparams("dqn")

@@ -31,7 +31,7 @@ from sb3_irrl.algorithms.stock import ALGORITHMS
 from sb3_irrl.envs import ENV_IDS
 from sb3_irrl.envs.task import DEFAULT_HUMAN_POLICY, check_human_policy
 
-__all__ = ["ENV_IDS", "ZooHyperparams", "config_path", "load_hyperparams", "make_env"]
+__all__ = ["ENV_IDS", "ZooHyperparams", "config_path", "load_hyperparams", "make_env", "parse_schedules"]
 
 # Keys of a zoo entry that are not constructor arguments (rl-zoo3's ExperimentManager consumes them).
 _ZOO_ONLY_KEYS = ("n_timesteps", "policy", "env_kwargs", "env_wrapper", "normalize", "n_envs", "monitor_kwargs", "frame_stack")
@@ -98,6 +98,21 @@ def _schedule(key: str, value: Any) -> Any:
             return None
         raise ValueError(f"{key} must be a number or a 'lin_<value>' string, got {value!r}")
     return float(value)
+
+
+def parse_schedules(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """
+    The learning rates and clip ranges of ``kwargs`` read as rl-zoo3 reads them (``"lin_3e-4"`` -> SB3's
+    ``LinearSchedule(3e-4, 0, 1)``, numbers as floats); the other entries as they are.
+
+    :param kwargs: constructor arguments, for example from a ``--hyperparams`` JSON string
+    :return: a new dict
+    """
+    parsed = dict(kwargs)
+    for name in _SCHEDULE_KEYS:
+        if name in parsed:
+            parsed[name] = _schedule(name, parsed[name])
+    return parsed
 
 
 def _wrapper_entries(spec: Any) -> tuple[tuple[str, dict[str, Any]], ...]:
@@ -301,9 +316,7 @@ def load_hyperparams(
     for name in ("policy_kwargs", "replay_buffer_kwargs"):
         if isinstance(kwargs.get(name), str):
             kwargs[name] = _restricted_eval(kwargs[name], name)
-    for name in _SCHEDULE_KEYS:
-        if name in kwargs:
-            kwargs[name] = _schedule(name, kwargs[name])
+    kwargs = parse_schedules(kwargs)
     if isinstance(kwargs.get("train_freq"), list):
         kwargs["train_freq"] = tuple(kwargs["train_freq"])
     _action_noise(kwargs)
