@@ -140,6 +140,22 @@ def test_learning_rate_schedules_follow_the_episode_budget(tmp_path: Path) -> No
     assert record["config"]["algo_kwargs"]["learning_rate"].startswith("LinearSchedule")
 
 
+def test_hyperparams_given_on_the_command_line_read_schedules_as_the_zoo_files() -> None:
+    # `sb3-irrl train --hyperparams '{"actor_learning_rate": "lin_2e-4"}'` is the zoo file's "lin_<v>", not a string
+    from sb3_irrl.experiments.methods import build_envs, build_model
+
+    method = METHODS["irrl"]
+
+    def build(actor_learning_rate: str) -> Any:
+        overrides = {"actor_learning_rate": actor_learning_rate}
+        return build_model(method, build_envs(method, "sfm"), human_policy="sfm", seed=0, overrides=overrides)
+
+    model = build("lin_2e-4")
+    assert model.actor_lr_schedule(1.0) == pytest.approx(2e-4) and model.actor_lr_schedule(0.25) == pytest.approx(5e-5)
+    with pytest.raises(ValueError, match="actor_learning_rate: schedule string must look like 'lin_1e-3'"):
+        build("2e-4")
+
+
 # ------------------------------------------------------------------------------------------------ the quick grid
 @pytest.fixture(scope="module")
 def quick_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:

@@ -163,14 +163,17 @@ def build_model(
     :param human_policy: ``"sfm"`` or ``"orca"`` (selects the zoo entry)
     :param seed: random seed
     :param config: zoo YAML file replacing the packaged one
-    :param overrides: constructor arguments replacing those of the config (``policy_kwargs`` merged key by key)
+    :param overrides: constructor arguments replacing those of the config (``policy_kwargs`` merged key by key;
+        learning rates may be rl-zoo3's ``"lin_<v>"`` schedules)
     :param tensorboard_log: TensorBoard folder or ``None``
     :param verbose: SB3 verbosity
     :param hp: the run's zoo entry, already read (default: read it from ``config``)
     """
+    from sb3_irrl.experiments.hyperparams import parse_schedules
+
     if hp is None:
         hp = hyperparams(method, human_policy, config)
-    kwargs = _merge(hp.model_kwargs(), overrides or {})
+    kwargs = _merge(hp.model_kwargs(), parse_schedules(dict(overrides or {})))  # "lin_<v>" as in the zoo files
     kwargs["policy_kwargs"] = copy.deepcopy(kwargs.get("policy_kwargs") or {})  # SB3 extends the dict it is given
     policy: Any = hp.policy
     if not method.residual:
