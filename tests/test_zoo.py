@@ -80,7 +80,8 @@ def test_configs_are_package_data():
 def test_every_config_builds_a_model_that_starts_at_the_base(algo, human_policy):
     hp = load_hyperparams(algo, human_policy)
     assert hp.env_id == ENV_IDS[human_policy]
-    assert hp.n_timesteps == (15_000 if algo == "irrl" else 60_000)  # IRRL's: the budget its defaults were measured at
+    irrl_budget = 30_000 if human_policy == "sfm" else 15_000  # the budgets IRRL's settings were measured at
+    assert hp.n_timesteps == (irrl_budget if algo == "irrl" else 60_000)
     assert hp.policy == "GNNPolicy"
     assert hp.wrapper_kwargs == {"base_policy": "sfm", "residual_scale": 0.3}
     assert hp.monitor_kwargs == {"info_keywords": ("is_success",)}
@@ -103,17 +104,24 @@ def test_every_config_builds_a_model_that_starts_at_the_base(algo, human_policy)
 
 
 def test_irrl_values_per_pedestrian_model():
-    """One setting for both pedestrian models, and it is IRRL's own GNNPolicy default (written out)."""
+    """IRRL's own GNNPolicy defaults written out, except the likelihood-ratio term and the budget: per pedestrian
+    model its best measured setting (SFM: the term five times stronger, 3e4 steps; ORCA: no term, 1.5e4)."""
     from stable_baselines3.common.utils import LinearSchedule
 
     from sb3_irrl.algorithms.irrl.defaults import CROWD_DEFAULTS
 
-    for human_policy in ("sfm", "orca"):
-        kwargs = load_hyperparams("irrl", human_policy).model_kwargs()
+    per_model = {"sfm": (3e4, 5.0, 0.9), "orca": (1.5e4, 0.0, 0.0)}
+    for human_policy, (n_timesteps, coef, trace_lambda) in per_model.items():
+        hp = load_hyperparams("irrl", human_policy)
+        kwargs = hp.model_kwargs()
         assert kwargs["learning_rate"] == pytest.approx(1e-3)
-        keys = ("ent_coef", "noise_correlation", "actor_averaging", "residual_penalty", "policy_kwargs")
-        for key in (*keys, "likelihood_ratio_coef", "likelihood_ratio_lambda"):
+        for key in ("ent_coef", "noise_correlation", "actor_averaging", "residual_penalty", "policy_kwargs"):
             assert kwargs[key] == CROWD_DEFAULTS[key], key
+        assert (hp.n_timesteps, kwargs["likelihood_ratio_coef"], kwargs["likelihood_ratio_lambda"]) == (
+            n_timesteps,
+            coef,
+            trace_lambda,
+        )
         # the actor's decaying rate is left to IRRL's default (rl-zoo3 cannot express it for this key)
         assert "actor_learning_rate" not in kwargs
         schedule = CROWD_DEFAULTS["actor_learning_rate"]
