@@ -174,6 +174,8 @@ def test_schedule_strings_outside_a_config():
     assert schedule(1.0) == pytest.approx(1.5e-4) and schedule(0.5) == pytest.approx(7.5e-5) and schedule(0.0) == 0.0
     assert parsed["learning_rate"] == 1e-3 and parsed["likelihood_ratio_coef"] == 5.0
     assert given["actor_learning_rate"] == "lin_1.5e-4"  # the caller's dict is not changed
+    decay = LinearSchedule(1e-3, 1e-4, 0.5)
+    assert parse_schedules({"learning_rate": decay})["learning_rate"] is decay  # a schedule object stays one
     with pytest.raises(ValueError, match="actor_learning_rate: schedule string must look like 'lin_1e-3'"):
         parse_schedules({"actor_learning_rate": "exp_1e-3"})
 

@@ -103,14 +103,15 @@ def _schedule(key: str, value: Any) -> Any:
 def parse_schedules(kwargs: dict[str, Any]) -> dict[str, Any]:
     """
     The learning rates and clip ranges of ``kwargs`` read as rl-zoo3 reads them (``"lin_3e-4"`` -> SB3's
-    ``LinearSchedule(3e-4, 0, 1)``, numbers as floats); the other entries as they are.
+    ``LinearSchedule(3e-4, 0, 1)``, numbers as floats); schedules given as callables and the other entries as they
+    are.
 
     :param kwargs: constructor arguments, for example from a ``--hyperparams`` JSON string
     :return: a new dict
     """
     parsed = dict(kwargs)
     for name in _SCHEDULE_KEYS:
-        if name in parsed:
+        if name in parsed and not callable(parsed[name]):
             parsed[name] = _schedule(name, parsed[name])
     return parsed
 
