@@ -100,7 +100,7 @@ def _schedule(key: str, value: Any) -> Any:
     return float(value)
 
 
-def parse_schedules(kwargs: dict[str, Any]) -> dict[str, Any]:
+def parse_schedules(kwargs: Mapping[str, Any]) -> dict[str, Any]:
     """
     The learning rates and clip ranges of ``kwargs`` read as rl-zoo3 reads them (``"lin_3e-4"`` -> SB3's
     ``LinearSchedule(3e-4, 0, 1)``, numbers as floats); schedules given as callables and the other entries as they

@@ -173,7 +173,7 @@ def build_model(
 
     if hp is None:
         hp = hyperparams(method, human_policy, config)
-    kwargs = _merge(hp.model_kwargs(), parse_schedules(dict(overrides or {})))  # "lin_<v>" as in the zoo files
+    kwargs = _merge(hp.model_kwargs(), parse_schedules(overrides or {}))  # "lin_<v>" as in the zoo files
     kwargs["policy_kwargs"] = copy.deepcopy(kwargs.get("policy_kwargs") or {})  # SB3 extends the dict it is given
     policy: Any = hp.policy
     if not method.residual:
