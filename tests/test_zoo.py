@@ -80,7 +80,7 @@ def test_configs_are_package_data():
 def test_every_config_builds_a_model_that_starts_at_the_base(algo, human_policy):
     hp = load_hyperparams(algo, human_policy)
     assert hp.env_id == ENV_IDS[human_policy]
-    irrl_budget = 30_000 if human_policy == "sfm" else 15_000  # the budgets IRRL's settings were measured at
+    irrl_budget = 30_000 if human_policy == "sfm" else 10_000  # the budgets IRRL's settings were measured at
     assert hp.n_timesteps == (irrl_budget if algo == "irrl" else 60_000)
     assert hp.policy == "GNNPolicy"
     assert hp.wrapper_kwargs == {"base_policy": "sfm", "residual_scale": 0.3}
@@ -105,12 +105,12 @@ def test_every_config_builds_a_model_that_starts_at_the_base(algo, human_policy)
 
 def test_irrl_values_per_pedestrian_model():
     """IRRL's own GNNPolicy defaults written out, except the likelihood-ratio term and the budget: per pedestrian
-    model its best measured setting (SFM: the term five times stronger, 3e4 steps; ORCA: no term, 1.5e4)."""
+    model its best measured setting (SFM: the term five times stronger, 3e4 steps; ORCA: no term, 1e4)."""
     from stable_baselines3.common.utils import LinearSchedule
 
     from sb3_irrl.algorithms.irrl.defaults import CROWD_DEFAULTS
 
-    per_model = {"sfm": (3e4, 5.0, 0.9), "orca": (1.5e4, 0.0, 0.0)}
+    per_model = {"sfm": (3e4, 5.0, 0.9), "orca": (1e4, 0.0, 0.0)}
     for human_policy, (n_timesteps, coef, trace_lambda) in per_model.items():
         hp = load_hyperparams("irrl", human_policy)
         kwargs = hp.model_kwargs()
