@@ -56,8 +56,10 @@ def main() -> None:
         for scale in args.scales:
             row[f"residual x{scale:g}"] = evaluate_navigation(ScaledResidual(model, scale), env, args.cases).success_rate
         average, model.policy.actor_average = model.policy.actor_average, None  # predict() falls back to the actor
-        row["online actor"] = evaluate_navigation(model, env, args.cases).success_rate
-        model.policy.actor_average = average
+        try:
+            row["online actor"] = evaluate_navigation(model, env, args.cases).success_rate
+        finally:
+            model.policy.actor_average = average
         rows[os.path.basename(path)] = row
         print(os.path.basename(path), "  ".join(f"{name} {value:.3f}" for name, value in row.items()), flush=True)
     names = list(next(iter(rows.values())))
