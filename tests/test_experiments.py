@@ -268,6 +268,43 @@ def test_train_prints_the_table_against_the_base_and_writes_the_figures(
     assert all(p.stat().st_size > 10_000 for p in figures.glob("*.png"))
 
 
+class _SpecSeen(Exception):
+    """Raised by the stand-in runner below once it has seen the runs' specs (nothing is trained)."""
+
+
+@pytest.mark.parametrize(
+    "method, human_policy, extra, episodes",
+    [
+        ("irrl", "orca", [], 350),  # the zoo entries' budgets (zoo_configs/irrl.yml: 1e4 and 3e4 steps)
+        ("irrl", "sfm", [], 800),
+        ("sac", "orca", [], 1000),  # the other methods keep the benchmark's budget
+        ("irrl", "orca", ["--episodes", "40"], 40),  # given: as given
+        ("irrl", "orca", ["--seeds", "0-2"], 350),  # several seeds in one BatchedIRRL
+        ("irrl", "sfm", ["--seeds", "0,1", "--no-batch"], 800),
+        ("irrl", "orca", ["--config", "CONFIG"], 1000),  # another file's entries: its budget is unknown
+    ],
+)
+def test_train_defaults_to_the_budget_of_the_packaged_zoo_entry(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, method: str, human_policy: str, extra: list[str], episodes: int
+) -> None:
+    from sb3_irrl.experiments import runner
+
+    seen: list[RunSpec] = []
+
+    def record_specs(specs: Any, force: bool = False) -> Any:
+        seen.extend(specs if isinstance(specs, list) else [specs])
+        raise _SpecSeen
+
+    monkeypatch.setattr(runner, "run_experiment", record_specs)
+    monkeypatch.setattr(runner, "run_seed_batch", record_specs)
+    config = tmp_path / "irrl.yml"
+    config.write_text((Path(__file__).parents[1] / "zoo_configs" / "irrl.yml").read_text())
+    extra = [str(config) if item == "CONFIG" else item for item in extra]
+    with pytest.raises(_SpecSeen):
+        main(["train", "--method", method, "--human-policy", human_policy, "--out", str(tmp_path / "out"), *extra])
+    assert seen and {spec.episodes for spec in seen} == {episodes}
+
+
 def test_select_best_keeps_the_model_of_the_best_validation_point(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """``train --select-best``: best_model.zip is the model of the curve point with the best validation
     (success rate, then return), the first of equals, and the record names that point."""

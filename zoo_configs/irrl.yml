@@ -9,7 +9,8 @@
 # 1e4 steps (about 350-360 episodes), 0.890 over 15 runs. No single setting measured does as well on both; IRRL's
 # constructor defaults (likelihood_ratio_coef 1, likelihood_ratio_lambda 0.8, 1.5e4 steps) are the compromise.
 # The actor's rate decays linearly to 0 over the budget (IRRL's default, 3e-4 at the start; rl-zoo3 turns only
-# learning_rate's "lin_<v>" strings into schedules; sb3-irrl's runner decays by training episodes).
+# learning_rate's "lin_<v>" strings into schedules; sb3-irrl's runner decays by training episodes, and
+# sb3-irrl train gives these entries 800 and 350 episodes unless --episodes says otherwise).
 sb3_irrl/CircleCrossingSFM-v0: &crowd
   n_timesteps: !!float 3e4
   policy: 'GNNPolicy'

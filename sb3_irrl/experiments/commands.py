@@ -17,6 +17,7 @@ from sb3_irrl.experiments.methods import METHODS
 from sb3_irrl.experiments.options import (
     BENCHMARK_DEFAULTS,
     QUICK_PRESET,
+    TRAIN_EPISODES,
     add_budget_arguments,
     budget_settings,
     check_input_file,
@@ -26,6 +27,7 @@ from sb3_irrl.experiments.options import (
     json_dict,
     positive_int,
     seed_list,
+    train_preset,
 )
 
 __all__ = [
@@ -75,7 +77,7 @@ def run_train(args: argparse.Namespace) -> int:
         out=out,
         progress_bar=progress_bar,
         verbose=0 if args.quiet else 1,
-        **budget_settings(args, BENCHMARK_DEFAULTS),
+        **budget_settings(args, train_preset(args.method, args.human_policy, args.config)),
     )
     try:
         record = run_experiment(spec, force=args.force)
@@ -121,7 +123,7 @@ def _train_seeds(args: argparse.Namespace, out: str, progress_bar: bool) -> int:
             out=out,
             progress_bar=progress_bar and not batched,
             verbose=0 if args.quiet else 1,
-            **budget_settings(args, BENCHMARK_DEFAULTS),
+            **budget_settings(args, train_preset(args.method, args.human_policy, args.config)),
         )
         for seed in args.seeds
     ]
@@ -179,7 +181,10 @@ def add_train_parser(subparsers: Any) -> None:
         help="with --seeds and IRRL: learn the seeds in one BatchedIRRL (default) or one after the other",
     )
     parser.add_argument("--out", default=None, help=f"output root (default {BENCHMARK_DEFAULTS['out']})")
-    add_budget_arguments(parser, defaults_text(BENCHMARK_DEFAULTS))
+    per_entry = ", ".join(f"{method} with {model.upper()} pedestrians {n}" for (method, model), n in TRAIN_EPISODES.items())
+    add_budget_arguments(
+        parser, f"{defaults_text(BENCHMARK_DEFAULTS)} ({per_entry} episodes: the budgets of the packaged zoo entries)"
+    )
     parser.add_argument(
         "--progress-bar",
         action=argparse.BooleanOptionalAction,

@@ -15,6 +15,7 @@ from typing import Any
 __all__ = [
     "BENCHMARK_DEFAULTS",
     "QUICK_PRESET",
+    "TRAIN_EPISODES",
     "add_budget_arguments",
     "budget_settings",
     "check_input_file",
@@ -24,6 +25,7 @@ __all__ = [
     "json_dict",
     "positive_int",
     "seed_list",
+    "train_preset",
 ]
 
 #: Budgets of ``sb3-irrl benchmark`` (and ``train``) when not given.
@@ -35,6 +37,11 @@ BENCHMARK_DEFAULTS: dict[str, Any] = {
     "final_episodes": 500,
     "out": os.path.join("results", "benchmark"),
 }
+#: ``sb3-irrl train``'s episode budget where the packaged zoo entry was measured at another one than
+#: :data:`BENCHMARK_DEFAULTS`: IRRL's entries in ``zoo_configs/irrl.yml`` (``n_timesteps`` 3e4 with SFM pedestrians,
+#: about 800 episodes; 1e4 with ORCA pedestrians, about 350), keyed by (method, pedestrian model). The actor's rate
+#: decays over the budget, so these entries are worse at 1000 episodes (docs/results.md).
+TRAIN_EPISODES: dict[tuple[str, str], int] = {("irrl", "sfm"): 800, ("irrl", "orca"): 350}
 #: ``--quick``: tiny budgets that still produce every table and figure (a few minutes on 2 cores).
 QUICK_PRESET: dict[str, Any] = {
     "seeds": [0, 1],
@@ -126,6 +133,21 @@ def budget_settings(args: argparse.Namespace, preset: dict[str, Any]) -> dict[st
         "wrapper_kwargs": dict(args.wrapper_kwargs),
         "tensorboard": args.tensorboard,
     }
+
+
+def train_preset(method: str, human_policy: str, config: str | None) -> dict[str, Any]:
+    """
+    The budgets of ``sb3-irrl train``: :data:`BENCHMARK_DEFAULTS` with the episodes of :data:`TRAIN_EPISODES` for
+    the packaged zoo entries (not with ``--config``, another file's entries).
+
+    :param method: the method's name
+    :param human_policy: the pedestrian model
+    :param config: the ``--config`` file, or None for the packaged zoo files
+    """
+    preset = dict(BENCHMARK_DEFAULTS)
+    if config is None and (method, human_policy) in TRAIN_EPISODES:
+        preset["episodes"] = TRAIN_EPISODES[(method, human_policy)]
+    return preset
 
 
 def defaults_text(preset: dict[str, Any]) -> str:
