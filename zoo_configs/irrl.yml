@@ -6,7 +6,7 @@
 # likelihood-ratio actor term and the budget, each entry the best setting measured for its model (final models,
 # several seeds, all 500 test cases; docs/results.md): with SFM pedestrians the term five times stronger with a
 # longer trace at 3e4 steps (about 750-800 episodes), 0.953 success over 8 runs; with ORCA pedestrians no term at
-# 1e4 steps (about 350-360 episodes), 0.890 over 15 runs. No single setting measured does as well on both; IRRL's
+# 1e4 steps (about 350-360 episodes), 0.889 over 20 runs. No single setting measured does as well on both; IRRL's
 # constructor defaults (likelihood_ratio_coef 1, likelihood_ratio_lambda 0.8, 1.5e4 steps) are the compromise.
 # The actor's rate decays linearly to 0 over the budget (IRRL's default, 3e-4 at the start; rl-zoo3 turns only
 # learning_rate's "lin_<v>" strings into schedules; sb3-irrl's runner decays by training episodes, and
