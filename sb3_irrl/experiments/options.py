@@ -40,7 +40,8 @@ BENCHMARK_DEFAULTS: dict[str, Any] = {
 #: ``sb3-irrl train``'s episode budget where the packaged zoo entry was measured at another one than
 #: :data:`BENCHMARK_DEFAULTS`: IRRL's entries in ``zoo_configs/irrl.yml`` (``n_timesteps`` 3e4 with SFM pedestrians,
 #: about 800 episodes; 1e4 with ORCA pedestrians, about 350), keyed by (method, pedestrian model). The actor's rate
-#: decays over the budget, so these entries are worse at 1000 episodes (docs/results.md).
+#: decays over the budget in episodes, so the budget is part of the setting (docs/results.md: half as many steps again
+#: with ORCA pedestrians, ``learn(15_000)``, end about 0.01 lower).
 TRAIN_EPISODES: dict[tuple[str, str], int] = {("irrl", "sfm"): 800, ("irrl", "orca"): 350}
 #: ``--quick``: tiny budgets that still produce every table and figure (a few minutes on 2 cores).
 QUICK_PRESET: dict[str, Any] = {
