@@ -28,7 +28,7 @@ __all__ = [
     "train_preset",
 ]
 
-#: Budgets of ``sb3-irrl benchmark`` (and ``train``) when not given.
+#: Budgets of ``sb3-irrl benchmark`` and ``train`` when not given (``train``: see :data:`TRAIN_EPISODES`).
 BENCHMARK_DEFAULTS: dict[str, Any] = {
     "seeds": [0, 1, 2],
     "episodes": 1000,
