@@ -58,16 +58,20 @@ def main() -> None:
     parser.add_argument("--probe-steps", type=int, default=200, help="steps of the separate learner timed for the estimate")
     parser.add_argument("--hyperparams", default="{}", help="JSON IRRL constructor arguments added to every seed")
     parser.add_argument("--every", type=int, default=0, help="curve point every K training episodes (0: none)")
+    parser.add_argument(
+        "--wrapper-kwargs", default="{}", help='JSON ResidualActionWrapper arguments, e.g. {"residual_frame": "base"}'
+    )
     parser.add_argument("--out", default=os.path.join("experiments", "results", "batched"))
     args = parser.parse_args()
     hyperparams: dict[str, Any] = json.loads(args.hyperparams)
+    wrapper_kwargs: dict[str, Any] = json.loads(args.wrapper_kwargs)
     constructor_kwargs = parse_schedules(hyperparams)
     torch.set_num_threads(1)
     seeds = parse_seeds(args.seeds)
     os.makedirs(args.out, exist_ok=True)
 
     def make_env() -> Any:
-        return ResidualActionWrapper(CrowdNavEnv(human_policy=args.human_policy), SocialForcePolicy())
+        return ResidualActionWrapper(CrowdNavEnv(human_policy=args.human_policy), SocialForcePolicy(), **wrapper_kwargs)
 
     def make_model(seed: int) -> IRRL:
         return IRRL("GNNPolicy", make_env(), seed=seed, **constructor_kwargs)
@@ -144,6 +148,7 @@ def main() -> None:
             "episodes": row["episodes"],
             "minutes": train_s / 60.0,
             "hyperparams": hyperparams,
+            "wrapper_kwargs": wrapper_kwargs,
             "curve": curves[k],
             "final": final,
         }

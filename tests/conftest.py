@@ -178,7 +178,7 @@ def learner_state(model: BaseAlgorithm) -> dict[str, Any]:
     td_scaler = getattr(model, "td_scaler", None)
     if td_scaler is not None:
         state["td_scaler"] = _clone(td_scaler.state_dict())
-    names = ("episode_return", "exploration_noise", "residual_mean", "actor_trace", "trace_restart")
+    names = ("episode_return", "exploration_noise", "residual_mean", "actor_trace", "trace_restart", "advantage_mean")
     for name in (*names, "num_timesteps", "_n_updates"):
         if hasattr(model, name):
             state[name] = _clone(getattr(model, name))

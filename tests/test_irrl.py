@@ -137,6 +137,7 @@ def reference_gradients(
     target_entropy: float,
     residual_penalty: float = 0.0,
     residual_center: np.ndarray | None = None,
+    action_gradient_coef: float = 1.0,
 ) -> tuple[dict[str, th.Tensor], dict[str, th.Tensor], float, np.ndarray]:
     """Algorithm 1 of the paper for one transition, in float64, written independently of the package."""
     actor_p = {k: v.detach().double().requires_grad_(True) for k, v in actor_p.items()}
@@ -157,7 +158,8 @@ def reference_gradients(
     delta = reward + GAMMA * mask * bootstrap - ref_critic(critic_p, s, action.detach())
     critic_loss = (delta / sigma) ** 2
     center = th.zeros(1, 2, dtype=th.float64) if residual_center is None else th.as_tensor(residual_center).double()
-    actor_loss = alpha * log_prob - ref_critic(critic_p, s, action) + residual_penalty * ((action - center) ** 2).sum()
+    q_term = action_gradient_coef * ref_critic(critic_p, s, action)
+    actor_loss = alpha * log_prob - q_term + residual_penalty * ((action - center) ** 2).sum()
     critic_grads = th.autograd.grad(critic_loss, list(critic_p.values()))
     actor_grads = th.autograd.grad(actor_loss, list(actor_p.values()))
     # d/d(log alpha) of alpha * (-log pi - H) with the bracket detached
@@ -275,11 +277,29 @@ def test_one_update_matches_the_paper_equations(case: str, n_before: int, residu
     assert th.count_nonzero(critic_g["q.weight"]).item() > 0
 
 
-@pytest.mark.parametrize("n_before, first_of_episode", [(0, True), (4, False), (6, True), (7, False)])
-def test_likelihood_ratio_term_matches_by_hand(n_before: int, first_of_episode: bool) -> None:
+@pytest.mark.parametrize(
+    "n_before, first_of_episode, action_gradient_coef, centering",
+    [
+        (0, True, 1.0, 0.0),
+        (4, False, 1.0, 0.0),
+        (6, True, 1.0, 0.0),
+        (7, False, 1.0, 0.0),
+        (4, False, 0.0, 0.0),
+        (7, False, 0.3, 0.0),
+        (0, True, 0.0, 0.0),
+        (0, True, 1.0, 0.2),
+        (7, False, 0.0, 0.2),
+        (6, True, 1.0, 0.5),
+    ],
+)
+def test_likelihood_ratio_term_matches_by_hand(
+    n_before: int, first_of_episode: bool, action_gradient_coef: float, centering: float
+) -> None:
     # the actor's step is the paper's gradient plus -c A z: A = r + gamma Q(s', tanh mu(s')) - Q(s, tanh mu(s))
     # and z <- gamma lambda z + d log N(u; mu, sigma) / d theta at the executed pre-tanh sample u (sigma held),
-    # restarted at every episode; episodes of 3 steps ending by termination
+    # restarted at every episode; episodes of 3 steps ending by termination. With action_gradient_coef k the
+    # paper's gradient is that of alpha log pi - k Q(s, a) (k = 0: the entropy term and the likelihood-ratio term).
+    # With centering beta the term uses A - m, m the running mean of the earlier advantages (m <- m + beta (A - m))
     coef, trace_lambda = 0.7, 0.6
     model = IRRL(
         "MlpPolicy",
@@ -289,6 +309,8 @@ def test_likelihood_ratio_term_matches_by_hand(n_before: int, first_of_episode: 
         seed=4,
         likelihood_ratio_coef=coef,
         likelihood_ratio_lambda=trace_lambda,
+        action_gradient_coef=action_gradient_coef,
+        advantage_centering=centering,
         policy_kwargs={"net_arch": [8, 6], "optimizer_class": th.optim.SGD, "log_std_init": -0.5},
         **SGD_RATES,  # type: ignore[arg-type]
     )
@@ -298,6 +320,10 @@ def test_likelihood_ratio_term_matches_by_hand(n_before: int, first_of_episode: 
     actor_before, critic_before = _params(model.actor), _params(model.critic)
     assert model.log_ent_coef is not None
     log_alpha_before = float(model.log_ent_coef.item())
+    mean_before = 0.0 if model.advantage_mean is None else float(model.advantage_mean.item())
+    assert (model.advantage_mean is None) == (centering == 0.0 or n_before == 0)
+    if centering and n_before:
+        assert abs(mean_before) > 1e-3
     previous = {name: th.zeros_like(p, dtype=th.float64) for name, p in actor_before.items()}
     if model.actor_trace is not None:
         previous = {name: z.detach().double().clone() for name, z in zip(actor_before, model.actor_trace, strict=True)}
@@ -313,7 +339,14 @@ def test_likelihood_ratio_term_matches_by_hand(n_before: int, first_of_episode: 
     actor_g, *_ = reference_gradients(
         actor_before, critic_before, log_alpha_before, obs, next_obs, noise, next_noise, reward,
         terminated=terminated, sigma=model.td_scaler.sigma, target_entropy=-2.0,
+        action_gradient_coef=action_gradient_coef,
     )  # fmt: skip
+    if action_gradient_coef != 1.0:  # the critic's share differs from the paper's by far more than the tolerance
+        paper_g, *_ = reference_gradients(
+            actor_before, critic_before, log_alpha_before, obs, next_obs, noise, next_noise, reward,
+            terminated=terminated, sigma=model.td_scaler.sigma, target_entropy=-2.0,
+        )  # fmt: skip
+        assert max(float((paper_g[k] - actor_g[k]).abs().max()) for k in actor_g) > 1e-3
     # the advantage and the score, in float64, from the parameters before the update
     actor_p = {k: v.double().requires_grad_(True) for k, v in actor_before.items()}
     critic_p = {k: v.double() for k, v in critic_before.items()}
@@ -328,6 +361,11 @@ def test_likelihood_ratio_term_matches_by_hand(n_before: int, first_of_episode: 
         mean2, _ = ref_actor(actor_p, s2)
         next_value = float(ref_critic(critic_p, s2, th.tanh(mean2)))
         advantage = reward + (0.0 if terminated else GAMMA) * next_value - float(ref_critic(critic_p, s, th.tanh(mean)))
+    if centering:
+        assert model.advantage_mean is not None
+        expected_mean = mean_before + centering * (advantage - mean_before)
+        assert float(model.advantage_mean.item()) == pytest.approx(expected_mean, rel=1e-5)
+        advantage -= mean_before
     decay = 0.0 if first_of_episode else GAMMA * trace_lambda
     assert model.actor_trace is not None and model.trace_restart == terminated
     after = dict(model.actor.named_parameters())
@@ -350,6 +388,12 @@ def test_likelihood_ratio_term_matches_by_hand(n_before: int, first_of_episode: 
         ({"likelihood_ratio_coef": float("nan")}, "likelihood_ratio_coef"),
         ({"likelihood_ratio_lambda": 1.0}, "likelihood_ratio_lambda"),
         ({"likelihood_ratio_lambda": -0.5}, "likelihood_ratio_lambda"),
+        ({"action_gradient_coef": -0.5}, "action_gradient_coef"),
+        ({"action_gradient_coef": float("inf")}, "action_gradient_coef"),
+        ({"action_gradient_coef": 0.0, "likelihood_ratio_coef": 0.0}, "both 0"),
+        ({"advantage_centering": 1.5, "likelihood_ratio_coef": 1.0}, "advantage_centering"),
+        ({"advantage_centering": -0.1, "likelihood_ratio_coef": 1.0}, "advantage_centering"),
+        ({"advantage_centering": 0.01, "likelihood_ratio_coef": 0.0}, "needs likelihood_ratio_coef"),
     ],
 )
 def test_rejects_bad_likelihood_ratio_settings(kwargs: dict[str, float], name: str) -> None:
@@ -445,8 +489,12 @@ def test_fresh_model_acts_zero_deterministically() -> None:
 
 
 # ------------------------------------------------------------------------------------------------ save/load
-@pytest.mark.parametrize("noise_correlation, likelihood_ratio", [(0.0, 0.0), (0.8, 0.0), (0.8, 0.5)])
-def test_save_load_continues_exactly(tmp_path: Path, noise_correlation: float, likelihood_ratio: float) -> None:
+@pytest.mark.parametrize(
+    "noise_correlation, likelihood_ratio, centering", [(0.0, 0.0, 0.0), (0.8, 0.0, 0.0), (0.8, 0.5, 0.0), (0.9, 0.5, 0.01)]
+)
+def test_save_load_continues_exactly(
+    tmp_path: Path, noise_correlation: float, likelihood_ratio: float, centering: float
+) -> None:
     def make() -> gym.Env:
         return toy(max_steps=12, terminate_prob=0.15)
 
@@ -455,10 +503,14 @@ def test_save_load_continues_exactly(tmp_path: Path, noise_correlation: float, l
         "noise_correlation": noise_correlation,
         "likelihood_ratio_coef": likelihood_ratio,
         "likelihood_ratio_lambda": 0.8,
+        "advantage_centering": centering,
+        "action_gradient_coef": 0.5 if centering else 1.0,
         "policy_kwargs": {"net_arch": [16, 16]},
     }
     model = IRRL("MlpPolicy", make(), **kwargs)  # type: ignore[arg-type]
     model.learn(300)
+    if centering:  # the running mean of the advantages is learner state
+        assert model.advantage_mean is not None and abs(float(model.advantage_mean.item())) > 1e-4
     assert model.td_scaler.return_sq.count > 1 and model.td_scaler.sigma != 1.0
     model.save(tmp_path / "irrl.zip")
     loaded = IRRL.load(tmp_path / "irrl.zip", env=make())
@@ -692,6 +744,42 @@ def test_gnn_policy_inputs_and_learning_smoke(tmp_path: Path) -> None:
         th.manual_seed(0)
         loaded_action, _ = loaded.predict(obs_np, deterministic=deterministic)
         assert np.array_equal(action, loaded_action)
+
+
+def test_critic_reads_the_residual_in_the_frame_of_the_wrapper(tmp_path: Path) -> None:
+    from sb3_irrl.wrappers import ResidualActionWrapper
+
+    def base_frame_env() -> gym.Env:
+        crowd = gym.make("sb3_irrl/CircleCrossing-v0", human_policy="orca")
+        return ResidualActionWrapper(crowd, base_policy="sfm", residual_frame="base")
+
+    env = base_frame_env()
+    small = {"net_arch": [32, 32], "features_extractor_kwargs": {"hidden_dim": 16}}
+    model = IRRL("GNNPolicy", env, seed=0, policy_kwargs=small)
+    assert model.critic.residual_frame == "base" and model.policy.residual_frame == "base"
+    # the critic's executed action is the wrapper's, for the observations the wrapper produces
+    obs_np, _ = env.reset(seed=1)
+    frame_effect = 0.0
+    for scaled in ([0.5, -1.0], [-1.0, 0.25], [1.0, 1.0]):
+        residual = np.asarray(scaled, dtype=np.float32) * env.action_space.high  # type: ignore[attr-defined]
+        expected = env.executed_action(residual)  # type: ignore[attr-defined]
+        obs = {k: th.as_tensor(v)[None] for k, v in obs_np.items()}
+        u = model.critic.action_input(obs, th.tensor([scaled]))
+        np.testing.assert_allclose(u[0].detach().numpy(), expected, rtol=1e-5, atol=1e-6)
+        world = obs_np["base_action"] + residual  # the world frame would be another action
+        frame_effect = max(frame_effect, float(np.abs(world - expected).max()))
+        obs_np, *_ = env.step(residual)
+    assert frame_effect > 0.1
+    model.learn(40)
+    model.save(tmp_path / "base_frame.zip")
+    loaded = IRRL.load(tmp_path / "base_frame.zip", env=base_frame_env())
+    assert loaded.critic.residual_frame == "base"
+    # a model whose critic reads another frame than the wrapper executes is refused, at creation and at load
+    with pytest.raises(ValueError, match="'base' frame"):
+        IRRL.load(tmp_path / "base_frame.zip", env=_crowd_env())
+    with pytest.raises(ValueError, match="'world' frame"):
+        IRRL("GNNPolicy", _crowd_env(), policy_kwargs={**small, "residual_frame": "base"})
+    assert IRRL("GNNPolicy", _crowd_env(), policy_kwargs=small).critic.residual_frame == "world"
 
 
 def test_fresh_gnn_model_reproduces_the_base_controller() -> None:

@@ -96,7 +96,9 @@ def test_batched_residual_mean_matches_separate_runs_and_is_saved(float64: None,
 def test_batched_likelihood_ratio_trace_matches_separate_runs_and_is_saved(float64: None, tmp_path: Path) -> None:
     # the trace of the actor's scores: one more piece of learner state, stacked, restarted per episode and exported
     def make(seed: int) -> IRRL:
-        return crowd_model(seed, likelihood_ratio_coef=1.0, likelihood_ratio_lambda=0.8)
+        return crowd_model(
+            seed, likelihood_ratio_coef=1.0, likelihood_ratio_lambda=0.8, advantage_centering=0.01, action_gradient_coef=0.5
+        )
 
     seeds, steps = [0, 1], 200
     separate = [make(seed).learn(steps) for seed in seeds]
@@ -106,12 +108,16 @@ def test_batched_likelihood_ratio_trace_matches_separate_runs_and_is_saved(float
         assert a.actor_trace is not None and b.actor_trace is not None
         assert max(float(z.abs().max()) for z in a.actor_trace) > 1e-3
         assert max(float((za - zb).abs().max()) for za, zb in zip(a.actor_trace, b.actor_trace, strict=True)) <= 1e-9
+        assert a.advantage_mean is not None and b.advantage_mean is not None
+        assert abs(float(a.advantage_mean.item())) > 1e-4
+        assert float((a.advantage_mean - b.advantage_mean).abs().max()) <= 1e-12
     without = crowd_model(0, likelihood_ratio_coef=0.0).learn(steps)
     assert max_parameter_gap(separate[0], without) > 1e-6  # the term changes the learning
     batched.save(1, str(tmp_path / "seed1.zip"))
     env = ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), SocialForcePolicy())
     loaded = IRRL.load(tmp_path / "seed1.zip", env=env)
     assert loaded.likelihood_ratio_coef == 1.0 and loaded.likelihood_ratio_lambda == 0.8
+    assert loaded.advantage_centering == 0.01 and loaded.action_gradient_coef == 0.5
     assert_same_state(learner_state(batched.to_irrl(1)), learner_state(loaded))
 
 

@@ -105,6 +105,32 @@ def test_executed_action_is_clipped_sum():
     np.testing.assert_allclose(info["executed_action"], [-0.4, 0.0], rtol=1e-6)
 
 
+def test_base_frame_residual_runs_along_and_across_the_base_action():
+    # base (0, 0.5): heading +y; e = base / sqrt(0.25 + 0.05^2), e_perp = e rotated +90 degrees = (-|e|, 0)
+    inner = StandInEnv(v_pref=1.0)
+    env = ResidualActionWrapper(inner, ConstantPolicy([0.0, 0.5]), residual_scale=0.3, residual_frame="base")
+    env.reset()
+    shrink = 0.5 / np.sqrt(0.25 + 0.05**2)
+    _, _, _, _, info = env.step(np.array([-0.1, 0.2], dtype=np.float32))  # 0.1 slower, 0.2 to the left
+    np.testing.assert_allclose(info["executed_action"], [-0.2 * shrink, 0.5 - 0.1 * shrink], rtol=1e-6)
+    np.testing.assert_allclose(info["residual_action"], [-0.1, 0.2], rtol=1e-6)  # as the agent gave it
+    # the components are clipped to residual_scale before the rotation
+    _, _, _, _, info = env.step(np.array([-1.0, 0.0], dtype=np.float32))
+    np.testing.assert_allclose(info["executed_action"], [0.0, 0.5 - 0.3 * shrink], rtol=1e-6, atol=1e-7)
+    # the same residual is the same correction for another heading: base (0.5, 0) moves it to the x axis
+    env = ResidualActionWrapper(StandInEnv(), ConstantPolicy([0.5, 0.0]), residual_scale=0.3, residual_frame="base")
+    env.reset()
+    _, _, _, _, info = env.step(np.array([-0.1, 0.2], dtype=np.float32))
+    np.testing.assert_allclose(info["executed_action"], [0.5 - 0.1 * shrink, 0.2 * shrink], rtol=1e-6)
+    # a base at rest: the frame shrinks to nothing and the residual with it
+    env = ResidualActionWrapper(StandInEnv(), ConstantPolicy([0.0, 0.0]), residual_scale=0.3, residual_frame="base")
+    env.reset()
+    _, _, _, _, info = env.step(np.array([0.3, 0.3], dtype=np.float32))
+    np.testing.assert_array_equal(info["executed_action"], [0.0, 0.0])
+    with pytest.raises(ValueError, match="residual_frame"):
+        ResidualActionWrapper(StandInEnv(), ConstantPolicy([0.5, 0.0]), residual_frame="robot")
+
+
 def test_base_action_outside_disc_is_clipped():
     env = ResidualActionWrapper(StandInEnv(v_pref=1.0), ConstantPolicy([3.0, 4.0]))
     obs, _ = env.reset()

@@ -177,7 +177,10 @@ def run_online(settings: OnlineSettings, on_episode: Callable[[dict[str, Any]], 
         probe = IRRL.load(source, device="cpu")
         residual_scale = float(probe.action_space.high[0])  # type: ignore[attr-defined]  # the model's bound
         base_kwargs = {"v_pref": env.v_pref, **s.base_policy_kwargs}  # the time step: the wrapper gives the env's
-        wrapped = ResidualActionWrapper(env, s.base_policy, residual_scale=residual_scale, base_policy_kwargs=base_kwargs)
+        residual_frame = getattr(probe.policy, "residual_frame", "world")  # the frame the model's critic reads
+        wrapped = ResidualActionWrapper(
+            env, s.base_policy, residual_scale=residual_scale, base_policy_kwargs=base_kwargs, residual_frame=residual_frame
+        )
         if wrapped.observation_space != probe.observation_space:
             raise ValueError(
                 "the model's observation space differs from the robot environment's: set sim_env in the robot "

@@ -19,6 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_irrl.common.clipping import clip_norm
+from sb3_irrl.common.residual_frame import base_frame_to_world, check_frame
 
 __all__ = ["BASE_POLICIES", "DEFAULT_RESIDUAL_FRACTION", "ResidualActionWrapper", "clip_norm", "make_base_policy"]
 
@@ -78,7 +79,9 @@ class ResidualActionWrapper(gym.Wrapper):
     The observation gains ``"base_action"``: the base controller's action for the current observation,
     clipped to ``|a| <= v_pref``, in env units (so ``observation_space["base_action"].high[0] == v_pref``).
     The action space becomes the residual ``Box(-residual_scale, residual_scale, (2,), float32)``.
-    The executed action is ``u = clip_norm(base + clip(residual, -residual_scale, residual_scale), v_pref)``.
+    The executed action is ``u = clip_norm(base + clip(residual, -residual_scale, residual_scale), v_pref)``,
+    the residual's components read in ``residual_frame``: the world's axes, or along and across the base action
+    (:mod:`sb3_irrl.common.residual_frame`).
     ``info`` of every step gets ``"base_action"``, ``"residual_action"`` and ``"executed_action"``; that of
     ``reset`` gets ``"base_action"``.
 
@@ -102,6 +105,10 @@ class ResidualActionWrapper(gym.Wrapper):
         ``DEFAULT_RESIDUAL_FRACTION * v_pref``
     :param v_pref: maximum speed of the executed action; ``None`` reads it from ``env.action_space.high[0]``
     :param base_policy_kwargs: constructor arguments when ``base_policy`` is given by name
+    :param residual_frame: ``"world"`` (the residual's components are the world's x and y) or ``"base"`` (along and
+        across the base action, so that one constant residual, such as "slower than the base", is the same
+        correction in every state; the components are clipped to ``residual_scale`` before the rotation). IRRL's
+        critic reads the executed action and takes the frame from this wrapper.
     """
 
     def __init__(
@@ -111,8 +118,10 @@ class ResidualActionWrapper(gym.Wrapper):
         residual_scale: float | None = None,
         v_pref: float | None = None,
         base_policy_kwargs: dict[str, Any] | None = None,
+        residual_frame: str = "world",
     ) -> None:
         super().__init__(env)
+        self.residual_frame = check_frame(residual_frame)
         obs_space = env.observation_space
         if not isinstance(obs_space, spaces.Dict):
             raise ValueError(f"ResidualActionWrapper needs a Dict observation space, got {type(obs_space).__name__}")
@@ -162,12 +171,15 @@ class ResidualActionWrapper(gym.Wrapper):
         """Command executed for ``residual`` on top of the current base action.
 
         :param residual: residual action ``(2,)``; clipped to ``[-residual_scale, residual_scale]``
-        :return: ``clip_norm(base + residual, v_pref)``, float32
+        :return: ``clip_norm(base + residual, v_pref)`` (the residual in world components), float32
         """
         rx, ry = np.asarray(residual, dtype=np.float64).reshape(2).tolist()
         bound = self.residual_scale
+        rx, ry = min(max(rx, -bound), bound), min(max(ry, -bound), bound)
         bx, by = self._base_action.tolist()
-        return clip_norm(np.array((bx + min(max(rx, -bound), bound), by + min(max(ry, -bound), bound))), self.v_pref)
+        if self.residual_frame == "base":
+            rx, ry = base_frame_to_world(rx, ry, bx, by, self.v_pref)
+        return clip_norm(np.array((bx + rx, by + ry)), self.v_pref)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

@@ -29,6 +29,7 @@ from stable_baselines3.common.type_aliases import PyTorchObs
 from torch import nn
 
 from sb3_irrl.common.normalization import InputNormalizer
+from sb3_irrl.common.residual_frame import base_frame_to_world_torch, check_frame
 
 __all__ = [
     "QCritic",
@@ -334,6 +335,9 @@ class QCritic(BaseModel):
         residual: ``u`` follows the base action of the state within the few cm/s of exploration, so ``dQ/du``
         mixes the value of states in which the base commands a velocity with the effect of commanding it. The
         lookahead, if any, still propagates ``u``
+    :param residual_frame: with ``base_action_key``, the frame of the residual's components, as the
+        :class:`~sb3_irrl.wrappers.ResidualActionWrapper` that executes it: ``"world"`` or ``"base"`` (along and
+        across the base action, rotated to the world frame before the sum, :mod:`sb3_irrl.common.residual_frame`)
     """
 
     action_space: spaces.Box
@@ -357,11 +361,17 @@ class QCritic(BaseModel):
         lookahead_dt: float | None = None,
         clip_action: bool = True,
         residual_input: bool = False,
+        residual_frame: str = "world",
     ):
         super().__init__(
             observation_space, action_space, features_extractor=features_extractor, normalize_images=normalize_images
         )
         action_dim = get_action_dim(action_space)
+        self.residual_frame = check_frame(residual_frame)
+        if self.residual_frame != "world" and (base_action_key is None or action_dim != 2):
+            raise ValueError(
+                f"residual_frame={residual_frame!r} needs the residual framework (base_action_key) and a 2-D action"
+            )
         _check_base_action_key(observation_space, base_action_key, action_dim)
         self.clip_action = bool(clip_action)
         if residual_input and base_action_key is None:
@@ -419,6 +429,7 @@ class QCritic(BaseModel):
                 "lookahead_dt": self.lookahead_dt,
                 "clip_action": self.clip_action,
                 "residual_input": self.residual_input,
+                "residual_frame": self.residual_frame,
             }
         )
         return data
@@ -449,6 +460,8 @@ class QCritic(BaseModel):
             return actions
         assert isinstance(obs, dict)
         residual = actions * self.action_scale + self.action_bias
+        if self.residual_frame == "base":
+            residual = base_frame_to_world_torch(residual, obs[self.base_action_key], self.v_pref)
         if not self.clip_action:
             return obs[self.base_action_key] + residual
         return clip_norm_torch(obs[self.base_action_key] + residual, self.v_pref)

@@ -18,6 +18,8 @@ class LearnerArguments(NamedTuple):
     log_std_max_final: float | None
     likelihood_ratio_coef: float
     likelihood_ratio_lambda: float
+    action_gradient_coef: float
+    advantage_centering: float
 
 
 def check_learner_arguments(
@@ -30,6 +32,8 @@ def check_learner_arguments(
     log_std_max_final: float | None,
     likelihood_ratio_coef: float = 0.0,
     likelihood_ratio_lambda: float = 0.0,
+    action_gradient_coef: float = 1.0,
+    advantage_centering: float = 0.0,
 ) -> LearnerArguments:
     """
     Check IRRL's learner arguments (see :class:`~sb3_irrl.algorithms.irrl.IRRL` for their meaning).
@@ -55,6 +59,18 @@ def check_learner_arguments(
         raise ValueError(f"likelihood_ratio_coef must be a finite number >= 0, got {likelihood_ratio_coef}")
     if not 0.0 <= likelihood_ratio_lambda < 1.0:
         raise ValueError(f"likelihood_ratio_lambda must be in [0, 1), got {likelihood_ratio_lambda}")
+    if not (math.isfinite(action_gradient_coef) and action_gradient_coef >= 0.0):
+        raise ValueError(f"action_gradient_coef must be a finite number >= 0, got {action_gradient_coef}")
+    if action_gradient_coef == 0.0 and likelihood_ratio_coef == 0.0:
+        raise ValueError(
+            "action_gradient_coef and likelihood_ratio_coef are both 0: the actor would learn nothing from the critic"
+        )
+    if not (math.isfinite(advantage_centering) and 0.0 <= advantage_centering <= 1.0):
+        raise ValueError(f"advantage_centering must be in [0, 1], got {advantage_centering}")
+    if advantage_centering > 0.0 and likelihood_ratio_coef == 0.0:
+        raise ValueError(
+            "advantage_centering centers the likelihood-ratio term's advantages: it needs likelihood_ratio_coef > 0"
+        )
     return LearnerArguments(
         float(gamma),
         int(critic_burn_in),
@@ -65,6 +81,8 @@ def check_learner_arguments(
         None if log_std_max_final is None else float(log_std_max_final),
         float(likelihood_ratio_coef),
         float(likelihood_ratio_lambda),
+        float(action_gradient_coef),
+        float(advantage_centering),
     )
 
 

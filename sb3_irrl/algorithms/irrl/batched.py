@@ -47,6 +47,8 @@ _SHARED_OPTIONS = (
     "log_std_max_final",
     "likelihood_ratio_coef",
     "likelihood_ratio_lambda",
+    "action_gradient_coef",
+    "advantage_centering",
 )
 #: the actor's attributes that may change during learning (schedules): the forward passes read the first learner's
 _SCHEDULED_ACTOR_ATTRIBUTES = ("log_std_min", "log_std_max")
@@ -248,6 +250,8 @@ class BatchedIRRL(StackedLearnersMixin):
             burn_in.pop() if burn_in else True,
             first.residual_penalty_mean_rate,
             score_inputs,
+            first.action_gradient_coef,
+            first.advantage_centering,
         )
         columns = [value.tolist() for value in losses]  # type: ignore[union-attr]
         ent_coefs, sigmas = ent_coef.tolist(), sigma.tolist()

@@ -211,6 +211,11 @@ class StackedLearnersMixin:
                 self._actor.stack(i, [p.detach() * 0 if m.actor_trace is None else m.actor_trace[i] for m in learners])
                 for i, p in enumerate(first._actor_params)
             ]
+        self._advantage_mean: th.Tensor | None = None
+        if first.advantage_centering > 0.0:
+            self._advantage_mean = th.cat(
+                [th.zeros(1, dtype=th.float64) if m.advantage_mean is None else m.advantage_mean for m in learners]
+            )
         self._log_ent_coef: th.Tensor | None = None
         alpha_step = None
         if first.log_ent_coef is not None:
@@ -234,6 +239,7 @@ class StackedLearnersMixin:
             self._log_ent_coef,
             self._residual_mean,
             self._actor_trace,
+            self._advantage_mean,
         )
         self._pending: Acted | None = None
 
@@ -281,6 +287,8 @@ class StackedLearnersMixin:
                 learner.log_ent_coef.copy_(self._log_ent_coef[k])  # type: ignore[union-attr]
             if self._residual_mean is not None:
                 learner.residual_mean = self._residual_mean[k].clone()
+            if self._advantage_mean is not None:
+                learner.advantage_mean = self._advantage_mean[k : k + 1].clone()
             if self._actor_trace is not None:
                 learner.actor_trace = [
                     actor.unstack(i, z, k).clone(memory_format=th.contiguous_format) for i, z in enumerate(self._actor_trace)

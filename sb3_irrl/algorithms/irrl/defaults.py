@@ -25,6 +25,8 @@ AVG_DEFAULTS: dict[str, Any] = {
     "residual_penalty_mean_rate": 0.0,
     "likelihood_ratio_coef": 0.0,
     "likelihood_ratio_lambda": 0.0,
+    "action_gradient_coef": 1.0,
+    "advantage_centering": 0.0,
     "policy_kwargs": {},
 }
 
@@ -44,6 +46,8 @@ CROWD_DEFAULTS: dict[str, Any] = {
     "residual_penalty_mean_rate": 0.0,
     "likelihood_ratio_coef": 1.0,
     "likelihood_ratio_lambda": 0.8,
+    "action_gradient_coef": 1.0,
+    "advantage_centering": 0.0,
     "policy_kwargs": {
         "log_std_init": -2.0,
         "log_std_min": -5.0,

@@ -69,6 +69,9 @@ class UpdateState(NamedTuple):
     #: the eligibility trace of the actor's score (same order and layout as ``actor_params``), None without the
     #: likelihood-ratio term
     actor_trace: Sequence[th.Tensor] | None = None
+    #: the running mean of the likelihood-ratio term's advantages (``(1,)``, or ``(K,)`` stacked, float64), None:
+    #: the advantages are not centered
+    advantage_mean: th.Tensor | None = None
 
 
 class Acted(NamedTuple):
@@ -185,6 +188,8 @@ def irrl_update(
     burn_in: bool,
     residual_mean_rate: float = 0.0,
     score_inputs: ScoreInputs | None = None,
+    action_gradient_coef: float = 1.0,
+    advantage_centering: float = 0.0,
 ) -> UpdateLosses:
     """
     One IRRL update (actor, critic, temperature) on the latest transition of every learner (see :class:`~sb3_irrl.IRRL`
@@ -214,6 +219,10 @@ def irrl_update(
     :param residual_mean_rate: rate of ``state.residual_mean``, moved toward the executed sample after the actor step
     :param score_inputs: the inputs of the likelihood-ratio actor term (None: without it; ``state.actor_trace``
         must then be set)
+    :param action_gradient_coef: the weight ``k`` of the critic's reparameterised action gradient in the actor's
+        loss ``alpha log pi - k Q(s, a)`` (1: the paper's)
+    :param advantage_centering: rate of ``state.advantage_mean``: the likelihood-ratio term uses ``A - m`` with
+        ``m`` the mean of the earlier advantages, then ``m <- m + rate (A - m)``
     :return: the losses, per learner
     """
     stacked = isinstance(reward, th.Tensor)
@@ -242,7 +251,7 @@ def irrl_update(
     target = reward + discount * (q_next - ent_coef * next_log_prob_float)
     delta = target - q_float
     critic_loss = (delta / sigma) ** 2
-    actor_loss = ent_coef * log_prob_float - q_float
+    actor_loss = ent_coef * log_prob_float - action_gradient_coef * q_float
 
     # One backward pass through the critic gives dQ/dphi and dQ/da. The critic loss (delta / sigma)^2 has
     # dL/dphi = -2 delta / sigma^2 * dQ/dphi (target without gradient); the actor loss alpha log pi - Q(s, a)
@@ -262,6 +271,8 @@ def irrl_update(
         th._foreach_mul_(critic_grads, [_per_learner(critic_scale, g) for g in critic_grads])  # type: ignore[misc, arg-type]
     else:
         th._foreach_mul_(critic_grads, critic_scale)  # type: ignore[arg-type]
+    if action_gradient_coef != 1.0:
+        dq_da = action_gradient_coef * dq_da
     surrogate = (_per_learner(ent_coef, log_prob) * log_prob).sum() - (actions * dq_da).sum()
     residual_mean = state.residual_mean
     if residual_penalty > 0.0:
@@ -285,7 +296,21 @@ def irrl_update(
         else:
             v_state, v_next = q_detached.view(-1).tolist()[2:]
         # the advantage of the executed action: the one-step return against the value of the deterministic action
-        scale = -score_inputs.coef * (reward + discount * v_next - v_state)
+        advantage: LearnerValue = reward + discount * v_next - v_state
+        advantage_mean = state.advantage_mean
+        if advantage_mean is not None:
+            # centered on the running mean of the earlier ones: the trace sums the advantages over an episode, so a
+            # critic whose TD errors have a nonzero mean would push toward shorter or longer episodes
+            centered: LearnerValue
+            if isinstance(advantage, th.Tensor):
+                centered = advantage - advantage_mean
+                advantage_mean.lerp_(advantage, advantage_centering)
+            else:
+                previous = float(advantage_mean.item())
+                centered = advantage - previous
+                advantage_mean.fill_(previous + advantage_centering * centered)
+            advantage = centered
+        scale = -score_inputs.coef * advantage
         if isinstance(scale, th.Tensor):
             extra = [_per_learner(scale, z) * z for z in trace]
         else:

@@ -138,6 +138,23 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         not in the IRRL paper; 0 disables it; default: the policy's (AVG 0, crowd 1)
     :param likelihood_ratio_lambda: ``lambda`` of that trace, in ``[0, 1)``; default: the policy's (AVG 0,
         crowd 0.8)
+    :param action_gradient_coef: the weight ``k`` of the critic's reparameterised action gradient in the actor's
+        loss, ``alpha log pi(a|s) - k Q(s, a)``: 1 is the paper's (and AVG's) actor; below 1 the actor leans on
+        the likelihood-ratio term, which follows the explored actions' outcomes rather than the critic's action
+        slope. That slope, learned from one transition at a time, mostly says that moving on toward the goal pays
+        (the reward's discount) and little about the collisions it risks, so it can pull a residual toward
+        overriding the base controller's caution (docs/results.md); 0 leaves the actor to the likelihood-ratio
+        term (a TD(lambda) actor-critic's actor, Sutton and Barto 2018, section 13.5), and needs
+        ``likelihood_ratio_coef > 0``; not in the IRRL paper; default: the policy's (AVG 1, crowd 1)
+    :param advantage_centering: rate ``beta`` of a running mean ``m`` of the likelihood-ratio term's advantages
+        (``m <- m + beta (A_t - m)`` after each use, ``m = 0`` at the start), which the term then uses centered,
+        ``A_t - m``. The trace sums the advantages over an episode, so a critic whose TD errors have a nonzero
+        mean (one learned from one transition at a time lags behind the policy, and with exploration as long as
+        an episode it bootstraps on fresh noise the behaviour does not use) pushes the actor toward shorter
+        episodes when it overestimates, longer ones when it underestimates, whatever the outcomes; the centered
+        term follows the outcomes only (the average-reward baseline of actor-critic methods, Sutton and Barto
+        2018, section 13.6). Needs ``likelihood_ratio_coef > 0``; not in the IRRL paper; 0 disables it; default:
+        the policy's (AVG 0, crowd 0)
     :param td_min_variance: lower bound of ``sigma_delta^2`` (numerical guard of
         :class:`~sb3_irrl.common.td_scaling.ScaleTDError`)
     :param flush_denormal: call ``torch.set_flush_denormal(True)`` when ``learn()`` starts (process-wide; avoids
@@ -176,6 +193,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         log_std_max_final: float | None = None,
         likelihood_ratio_coef: float | None = None,
         likelihood_ratio_lambda: float | None = None,
+        action_gradient_coef: float | None = None,
+        advantage_centering: float | None = None,
         td_min_variance: float = 1e-8,
         flush_denormal: bool = True,
         stats_window_size: int = 100,
@@ -203,6 +222,10 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
             likelihood_ratio_coef = defaults["likelihood_ratio_coef"]
         if likelihood_ratio_lambda is None:
             likelihood_ratio_lambda = defaults["likelihood_ratio_lambda"]
+        if action_gradient_coef is None:
+            action_gradient_coef = defaults["action_gradient_coef"]
+        if advantage_centering is None:
+            advantage_centering = defaults["advantage_centering"]
         policy_kwargs = merge_policy_kwargs(defaults["policy_kwargs"], policy_kwargs)
         try:
             super().__init__(
@@ -244,6 +267,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
             log_std_max_final,
             likelihood_ratio_coef,
             likelihood_ratio_lambda,
+            action_gradient_coef,
+            advantage_centering,
         )
         self.actor_learning_rate = actor_learning_rate
         self.ent_coef_learning_rate = ent_coef_learning_rate
@@ -257,6 +282,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         self.log_std_max_final = checked.log_std_max_final
         self.likelihood_ratio_coef = checked.likelihood_ratio_coef
         self.likelihood_ratio_lambda = checked.likelihood_ratio_lambda
+        self.action_gradient_coef = checked.action_gradient_coef
+        self.advantage_centering = checked.advantage_centering
         self.td_min_variance = td_min_variance
         self.flush_denormal = flush_denormal
         self._init_learner_state(td_min_variance)
@@ -269,6 +296,7 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
             raise ValueError(f"IRRL learns from a single environment (one transition per update), got {self.n_envs} envs")
         if self.actor_averaging > 0.0:
             self.policy_kwargs["averaged_actor"] = True
+        self._take_residual_frame()
         super()._setup_model()
         assert isinstance(self.policy, IRRLPolicy), f"IRRL needs an IRRLPolicy, got {type(self.policy)}"
         if self.actor_averaging > 0.0 and self.policy.actor_average is None:
@@ -301,6 +329,27 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
             self.ent_coef_tensor = th.tensor(init_value, device=self.device)
         self._build_step_caches()
         self._reset_log_stats()
+
+    def _take_residual_frame(self) -> None:
+        """
+        The residual policy's critic adds the residual to the base action in the frame the environment's
+        :class:`~sb3_irrl.wrappers.ResidualActionWrapper` executes it in: taken from the wrapper, and a
+        ``policy_kwargs["residual_frame"]`` (given, or saved with a loaded model) that differs is refused.
+        """
+        residual_policy = issubclass(self.policy_class, GNNPolicy) or self.policy_kwargs.get("base_action_key")
+        if not residual_policy or self.env is None:
+            return
+        try:
+            env_frame = self.env.get_attr("residual_frame")[0]
+        except AttributeError:  # not a ResidualActionWrapper: the policy's frame stands
+            return
+        given = self.policy_kwargs.get("residual_frame")
+        if given is not None and given != env_frame:
+            raise ValueError(
+                f"The environment's ResidualActionWrapper executes the residual in the {env_frame!r} frame, but the "
+                f"policy's critic reads it in the {given!r} frame (policy_kwargs['residual_frame'], or the saved model's)"
+            )
+        self.policy_kwargs["residual_frame"] = env_frame
 
     def _apply_exploration_schedule(self) -> None:
         """Set the actor's upper log-std bound from the progress remaining (``log_std_max_final``)."""

@@ -25,6 +25,7 @@ _LATER_OPTIONS = (
     "residual_penalty_mean_rate",
     "likelihood_ratio_coef",
     "likelihood_ratio_lambda",
+    "advantage_centering",
 )
 
 
@@ -34,7 +35,8 @@ def older_file_defaults() -> dict[str, Any]:
         file was trained (SB3's ``load()`` builds the model with ``_init_setup_model=False``, then restores the
         saved attributes); a fresh dict
     """
-    return {**dict.fromkeys(_LATER_OPTIONS, 0.0), "policy_kwargs": {}}
+    # the critic's action gradient was always the actor's whole gradient before its weight became an option
+    return {**dict.fromkeys(_LATER_OPTIONS, 0.0), "action_gradient_coef": 1.0, "policy_kwargs": {}}
 
 
 class IRRLStateMixin(OffPolicyAlgorithm):
@@ -44,7 +46,8 @@ class IRRLStateMixin(OffPolicyAlgorithm):
     * Saved with the model's data (pickled): the TD-error scale's statistics (``td_scaler``), the return of the
       current episode (``episode_return``), the AR(1) exploration noise of the current episode
       (``exploration_noise``), the running mean the residual penalty pulls toward (``residual_mean``) and the
-      trace of the likelihood-ratio actor term (``actor_trace``, ``trace_restart``).
+      trace of the likelihood-ratio actor term (``actor_trace``, ``trace_restart``) with the running mean of its
+      advantages (``advantage_mean``).
       ``load()`` restores them and then re-runs ``_setup_model()``, so they are set in ``__init__``
       (:meth:`_init_learner_state`), not there.
     * Saved as state dicts and torch variables (:meth:`_get_torch_save_params`): the policy (with the averaged
@@ -67,6 +70,8 @@ class IRRLStateMixin(OffPolicyAlgorithm):
     actor_averaging: float
     likelihood_ratio_coef: float
     likelihood_ratio_lambda: float
+    action_gradient_coef: float
+    advantage_centering: float
     actor_lr_schedule: Schedule
     ent_coef_lr_schedule: Schedule
     # the temperature: learned (log_ent_coef and its optimizer) or fixed (ent_coef_tensor)
@@ -80,6 +85,7 @@ class IRRLStateMixin(OffPolicyAlgorithm):
     residual_mean: th.Tensor | None
     actor_trace: list[th.Tensor] | None
     trace_restart: bool
+    advantage_mean: th.Tensor | None
     # rebuilt, never saved
     noise_generator: th.Generator | None
     _actor_params: list[th.nn.Parameter]
@@ -101,6 +107,7 @@ class IRRLStateMixin(OffPolicyAlgorithm):
         self.residual_mean = None  # None: not started (zeros of the action's shape at the first update)
         self.actor_trace = None  # None: not started (zeros of the actor's parameters at the first update)
         self.trace_restart = True  # the next update is an episode's first (the trace restarts)
+        self.advantage_mean = None  # None: not started (0 at the first update)
         #: the generator of the exploration noise (not saved); None: torch's global generator (seeded by ``seed``)
         self.noise_generator = None
         self.log_ent_coef = None

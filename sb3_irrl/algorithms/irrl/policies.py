@@ -71,6 +71,9 @@ class IRRLPolicy(BasePolicy):
         features (``QCritic(residual_input=True)``); residual framework only
     :param averaged_actor: keep an exponential moving average of the actor's weights (``actor_average``), used
         by deterministic predictions; IRRL sets it from its ``actor_averaging`` rate
+    :param residual_frame: the frame of the residual that the critic adds to the base action (``QCritic``):
+        ``"world"`` or ``"base"``; IRRL sets it from the environment's
+        :class:`~sb3_irrl.wrappers.ResidualActionWrapper`; residual framework only
     """
 
     actor: SquashedGaussianActor
@@ -99,6 +102,7 @@ class IRRLPolicy(BasePolicy):
         clip_critic_action: bool = True,
         averaged_actor: bool = False,
         critic_residual_input: bool = False,
+        residual_frame: str = "world",
     ):
         if not isinstance(action_space, spaces.Box):
             raise ValueError(f"IRRL needs a continuous (Box) action space, got {action_space}")
@@ -129,6 +133,7 @@ class IRRLPolicy(BasePolicy):
         self.normalize_inputs = bool(normalize_inputs)
         self.clip_critic_action = bool(clip_critic_action)
         self.critic_residual_input = bool(critic_residual_input)
+        self.residual_frame = residual_frame
         self.averaged_actor = bool(averaged_actor)
         self.actor_average: SquashedGaussianActor | None = None
         self.obs_normalizer: InputNormalizer | None = None
@@ -173,6 +178,7 @@ class IRRLPolicy(BasePolicy):
             lookahead_dt=self.critic_lookahead,
             clip_action=self.clip_critic_action,
             residual_input=self.critic_residual_input,
+            residual_frame=self.residual_frame,
         )
         if self.normalize_inputs:
             self.obs_normalizer = self._make_normalizer()
@@ -207,6 +213,7 @@ class IRRLPolicy(BasePolicy):
                 "normalize_inputs": self.normalize_inputs,
                 "clip_critic_action": self.clip_critic_action,
                 "critic_residual_input": self.critic_residual_input,
+                "residual_frame": self.residual_frame,
                 "averaged_actor": self.averaged_actor,
                 "net_arch": self.net_arch,
                 "activation_fn": self.activation_fn,

@@ -117,6 +117,7 @@ class IRRLStepMixin(IRRLStateMixin):
             self.log_ent_coef,
             self._residual_mean(actions),
             self._actor_trace() if score is not None else None,
+            self._advantage_mean() if score is not None else None,
         )
         critic, cat_obs = self.critic, self._cat_obs
 
@@ -144,6 +145,8 @@ class IRRLStepMixin(IRRLStateMixin):
             self._n_updates < self.critic_burn_in,
             self.residual_penalty_mean_rate,
             score_inputs,
+            self.action_gradient_coef,
+            self.advantage_centering,
         )
         self._record_update(losses, ent_coef, sigma)
 
@@ -249,6 +252,14 @@ class IRRLStepMixin(IRRLStateMixin):
             trace = [th.zeros_like(p.detach()) for p in params]
             self.actor_trace = trace
         return trace
+
+    def _advantage_mean(self) -> th.Tensor | None:
+        """The running mean of the likelihood-ratio term's advantages (0 at the start), or None when not centered."""
+        if self.advantage_centering == 0.0:
+            return None
+        if self.advantage_mean is None:
+            self.advantage_mean = th.zeros(1, dtype=th.float64)
+        return self.advantage_mean
 
     def _learning_rates(self) -> tuple[float, float, float]:
         """The actor, critic and temperature learning rates at the current progress."""
