@@ -2,10 +2,16 @@
 
     python experiments/pendulum_stabilisers.py --setting avg --seed 0
     python experiments/pendulum_stabilisers.py --setting stabilisers --seed 0
+    python experiments/pendulum_stabilisers.py --setting episode_exploration --seed 0
 
-Both normalize rewards with ``VecNormalize``; ``avg`` also its observations, ``stabilisers`` uses the policy's own
+All normalize rewards with ``VecNormalize``; ``avg`` also its observations, ``stabilisers`` uses the policy's own
 input normalization instead, with the tanh log-std bound in [-5, 2], the averaged actor (tau 1e-4) and the
-actor rate 0.0063 decaying linearly to 0. Prints the mean return of the last 10 training episodes (30,000 steps).
+actor rate 0.0063 decaying linearly to 0. ``episode_exploration`` is AVG's setting with the crowd task's
+exploration and actor (``GNNPolicy``'s defaults): noise correlated over about an episode (0.995, Pendulum's
+episodes are 200 steps), ``gamma=0.995``, the likelihood-ratio term at ``c = 5, lambda = 0.99`` on centered
+advantages (1e-3) and no critic action gradient; ``episode_exploration_action_gradient`` the same with the
+critic's action gradient kept (``action_gradient_coef=1``). Prints the mean return of the last 10 training
+episodes (30,000 steps).
 """
 
 import argparse
@@ -22,7 +28,8 @@ from sb3_irrl import IRRL
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--setting", choices=["avg", "stabilisers"], default="avg")
+    settings = ["avg", "stabilisers", "episode_exploration", "episode_exploration_action_gradient"]
+    parser.add_argument("--setting", choices=settings, default="avg")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=30_000)
     args = parser.parse_args()
@@ -42,6 +49,15 @@ def main() -> None:
                 "log_std_init": 0.0,
                 "normalize_inputs": True,
             },
+        }
+    if args.setting.startswith("episode_exploration"):
+        kwargs = {
+            "noise_correlation": 0.995,
+            "gamma": 0.995,
+            "likelihood_ratio_coef": 5.0,
+            "likelihood_ratio_lambda": 0.99,
+            "advantage_centering": 1e-3,
+            "action_gradient_coef": 1.0 if args.setting.endswith("action_gradient") else 0.0,
         }
     model = IRRL("MlpPolicy", env, seed=args.seed, **kwargs)
     model.learn(args.steps)

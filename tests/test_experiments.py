@@ -275,12 +275,12 @@ class _SpecSeen(Exception):
 @pytest.mark.parametrize(
     "method, human_policy, extra, episodes",
     [
-        ("irrl", "orca", [], 350),  # the zoo entries' budgets (zoo_configs/irrl.yml: 1e4 and 3e4 steps)
-        ("irrl", "sfm", [], 800),
+        ("irrl", "orca", [], 600),  # the zoo entries' budget (zoo_configs/irrl.yml: 3e4 steps, about 600 episodes)
+        ("irrl", "sfm", [], 600),
         ("sac", "orca", [], 1000),  # the other methods keep the benchmark's budget
         ("irrl", "orca", ["--episodes", "40"], 40),  # given: as given
-        ("irrl", "orca", ["--seeds", "0-2"], 350),  # several seeds in one BatchedIRRL
-        ("irrl", "sfm", ["--seeds", "0,1", "--no-batch"], 800),
+        ("irrl", "orca", ["--seeds", "0-2"], 600),  # several seeds in one BatchedIRRL
+        ("irrl", "sfm", ["--seeds", "0,1", "--no-batch"], 600),
         ("irrl", "orca", ["--config", "CONFIG"], 1000),  # another file's entries: its budget is unknown
     ],
 )

@@ -35,6 +35,7 @@ MAX_LINES = 400
 ONE_CONCERN = {
     "algorithms/irrl/actor_critic.py": "IRRL's actor and critic networks",
     "algorithms/irrl/batched.py": "K IRRL learners stepped as one",
+    "algorithms/irrl/irrl.py": "the IRRL class: its documented arguments, setup and learn (update, checks, state apart)",
     "experiments/commands.py": "the sb3-irrl subcommands: each one's parser and runner (shared options apart)",
     "envs/crowd_nav.py": "the simulator's reset, step and observation (sampling, crowd models, rendering apart)",
     "robot/ros_env.py": "the robot as a gymnasium environment (node, I/O, motions, recorder apart)",

@@ -80,10 +80,11 @@ def test_configs_are_package_data():
 def test_every_config_builds_a_model_that_starts_at_the_base(algo, human_policy):
     hp = load_hyperparams(algo, human_policy)
     assert hp.env_id == ENV_IDS[human_policy]
-    irrl_budget = 30_000 if human_policy == "sfm" else 10_000  # the budgets IRRL's settings were measured at
+    irrl_budget = 30_000  # the budget IRRL's setting was measured at, both pedestrian models
     assert hp.n_timesteps == (irrl_budget if algo == "irrl" else 60_000)
     assert hp.policy == "GNNPolicy"
-    assert hp.wrapper_kwargs == {"base_policy": "sfm", "residual_scale": 0.3}
+    frame = {"residual_frame": "base"} if algo == "irrl" else {}  # IRRL's residual runs along and across the base
+    assert hp.wrapper_kwargs == {"base_policy": "sfm", "residual_scale": 0.3, **frame}
     assert hp.monitor_kwargs == {"info_keywords": ("is_success",)}
     assert not hp.normalize
     env = hp.make_env()
@@ -103,29 +104,34 @@ def test_every_config_builds_a_model_that_starts_at_the_base(algo, human_policy)
         assert not (terminated or truncated)
 
 
-def test_irrl_values_per_pedestrian_model():
-    """IRRL's own GNNPolicy defaults written out, except the likelihood-ratio term and the budget: per pedestrian
-    model its best measured setting (SFM: the term five times stronger, 3e4 steps; ORCA: no term, 1e4)."""
+def test_irrl_values_are_one_setting_for_both_pedestrian_models():
+    """One setting and one budget, written out, for both pedestrian models: IRRL's constructor defaults with
+    GNNPolicy (so the file cannot drift from them) and the residual in the base action's frame."""
     from stable_baselines3.common.utils import LinearSchedule
 
     from sb3_irrl.algorithms.irrl.defaults import CROWD_DEFAULTS
 
-    per_model = {"sfm": (3e4, 5.0, 0.9), "orca": (1e4, 0.0, 0.0)}
-    for human_policy, (n_timesteps, coef, trace_lambda) in per_model.items():
+    settings = []
+    for human_policy in ("sfm", "orca"):
         hp = load_hyperparams("irrl", human_policy)
+        assert hp.n_timesteps == 3e4
         kwargs = hp.model_kwargs()
-        assert kwargs["learning_rate"] == pytest.approx(1e-3)
-        for key in ("ent_coef", "noise_correlation", "actor_averaging", "residual_penalty", "policy_kwargs"):
+        written = set(kwargs) - {"policy_kwargs"}
+        assert written == set(CROWD_DEFAULTS) - {"actor_learning_rate", "residual_penalty_mean_rate", "policy_kwargs"}
+        for key in written:
             assert kwargs[key] == CROWD_DEFAULTS[key], key
-        assert (hp.n_timesteps, kwargs["likelihood_ratio_coef"], kwargs["likelihood_ratio_lambda"]) == (
-            n_timesteps,
-            coef,
-            trace_lambda,
-        )
+        assert kwargs["policy_kwargs"] == CROWD_DEFAULTS["policy_kwargs"]
+        settings.append(kwargs)
         # the actor's decaying rate is left to IRRL's default (rl-zoo3 cannot express it for this key)
         assert "actor_learning_rate" not in kwargs
         schedule = CROWD_DEFAULTS["actor_learning_rate"]
         assert isinstance(schedule, LinearSchedule) and schedule(1.0) == pytest.approx(3e-4) and schedule(0.0) == 0.0
+    assert settings[0] == settings[1]
+    assert settings[0]["action_gradient_coef"] == 0.0 and settings[0]["advantage_centering"] == pytest.approx(1e-3)
+    env = load_hyperparams("irrl", "orca").make_env()
+    assert _residual_wrapper(env).residual_frame == "base"
+    model = load_hyperparams("irrl", "orca").make_model(env, seed=0, device="cpu")
+    assert model.critic.residual_frame == "base" and model.advantage_centering == pytest.approx(1e-3)
     td3 = load_hyperparams("td3", "sfm").model_kwargs()
     assert isinstance(td3["action_noise"], NormalActionNoise)
     # model_kwargs() is a fresh copy: SB3 extends the policy_kwargs dict it is given

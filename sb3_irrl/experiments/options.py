@@ -38,11 +38,10 @@ BENCHMARK_DEFAULTS: dict[str, Any] = {
     "out": os.path.join("results", "benchmark"),
 }
 #: ``sb3-irrl train``'s episode budget where the packaged zoo entry was measured at another one than
-#: :data:`BENCHMARK_DEFAULTS`: IRRL's entries in ``zoo_configs/irrl.yml`` (``n_timesteps`` 3e4 with SFM pedestrians,
-#: about 800 episodes; 1e4 with ORCA pedestrians, about 350), keyed by (method, pedestrian model). The actor's rate
-#: decays over the budget in episodes, so the budget is part of the setting (docs/results.md: half as many steps again
-#: with ORCA pedestrians, ``learn(15_000)``, end about 0.01 lower).
-TRAIN_EPISODES: dict[tuple[str, str], int] = {("irrl", "sfm"): 800, ("irrl", "orca"): 350}
+#: :data:`BENCHMARK_DEFAULTS`: IRRL's entries in ``zoo_configs/irrl.yml`` (``n_timesteps`` 3e4 with either pedestrian
+#: model, about 600 episodes), keyed by (method, pedestrian model). The actor's rate decays over the budget in
+#: episodes, so the budget is part of the setting (docs/results.md, "Exploration as long as an episode, centered").
+TRAIN_EPISODES: dict[tuple[str, str], int] = {("irrl", "sfm"): 600, ("irrl", "orca"): 600}
 #: ``--quick``: tiny budgets that still produce every table and figure (a few minutes on 2 cores).
 QUICK_PRESET: dict[str, Any] = {
     "seeds": [0, 1],

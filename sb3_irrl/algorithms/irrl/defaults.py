@@ -17,6 +17,7 @@ __all__ = ["AVG_DEFAULTS", "CROWD_DEFAULTS", "defaults_for", "merge_policy_kwarg
 #: AVG's published defaults (MlpPolicy, MultiInputPolicy).
 AVG_DEFAULTS: dict[str, Any] = {
     "learning_rate": 0.0087,
+    "gamma": 0.99,
     "actor_learning_rate": 0.0063,
     "ent_coef": "auto_0.1",
     "noise_correlation": 0.0,
@@ -32,26 +33,28 @@ AVG_DEFAULTS: dict[str, Any] = {
 
 #: The residual crowd-navigation settings (GNNPolicy): a slower actor than critic whose rate decays linearly to 0
 #: over ``learn()``'s budget, Adam's usual momentum, a soft log-std bound, online input normalization, a critic whose
-#: GATv2 readout cannot attend only to the robot, temporally correlated exploration, a weak L2 pull of the residual
-#: toward the base (it stops the drift away from good policies), an averaged actor for deployment and the
-#: likelihood-ratio actor term with its score trace (the outcomes of the explored actions move the policy, not only
-#: the critic's action slope); measured at ``learn(15_000)``: docs/results.md.
+#: GATv2 readout cannot attend only to the robot, a weak L2 pull of the residual toward the base, an averaged actor
+#: for deployment, and exploration offsets that last about an episode (``noise_correlation=0.995``, ``gamma=0.995``)
+#: scored by the likelihood-ratio actor term through an episode-long trace on centered advantages, in place of the
+#: critic's action gradient (``action_gradient_coef=0``; 1 when the term is switched off); measured at
+#: ``learn(30_000)`` on both pedestrian models: docs/results.md, "Exploration as long as an episode, centered".
 CROWD_DEFAULTS: dict[str, Any] = {
     "learning_rate": 1e-3,
+    "gamma": 0.995,
     "actor_learning_rate": LinearSchedule(3e-4, 0.0, 1.0),
     "ent_coef": "auto_0.01",
-    "noise_correlation": 0.9,
+    "noise_correlation": 0.995,
     "actor_averaging": 1e-4,
     "residual_penalty": 0.01,
     "residual_penalty_mean_rate": 0.0,
-    "likelihood_ratio_coef": 1.0,
-    "likelihood_ratio_lambda": 0.8,
-    "action_gradient_coef": 1.0,
-    "advantage_centering": 0.0,
+    "likelihood_ratio_coef": 5.0,
+    "likelihood_ratio_lambda": 0.99,
+    "action_gradient_coef": 0.0,
+    "advantage_centering": 1e-3,
     "policy_kwargs": {
         "log_std_init": -2.0,
         "log_std_min": -5.0,
-        "log_std_max": -1.0,
+        "log_std_max": 0.0,
         "log_std_bound": "tanh",
         "normalize_inputs": True,
         "clip_critic_action": True,

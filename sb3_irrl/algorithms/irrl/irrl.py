@@ -91,7 +91,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
     :param actor_learning_rate: actor learning rate; default: the policy's (AVG 0.0063, crowd 3e-4
         decaying linearly to 0 over the ``learn()`` budget)
     :param ent_coef_learning_rate: temperature learning rate; ``None`` uses ``actor_learning_rate``
-    :param gamma: discount factor
+    :param gamma: discount factor; default: the policy's (AVG 0.99, crowd 0.995: about 200 steps, longer than an
+        episode, so a slow-down that avoids a collision seconds later is worth its cost)
     :param ent_coef: entropy temperature ``alpha``: ``"auto"`` (learned, initial value 1), ``"auto_<x>"``
         (learned, initial value ``x``) or a float (fixed); default: the policy's (AVG ``"auto_0.1"``, crowd
         ``"auto_0.01"``)
@@ -113,7 +114,7 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         (``eps_0 = xi_0``), so each step's action still has the policy's distribution and log-probability, but
         deviations last about ``1 / (1 - rho)`` steps (colored-noise exploration, Eberhard et al. 2023; the
         Ornstein-Uhlenbeck noise of DDPG, Lillicrap et al. 2016); not in the IRRL paper; 0 is the paper's independent noise;
-        default: the policy's (AVG 0, crowd 0.9)
+        default: the policy's (AVG 0, crowd 0.995: a deviation lasts about an episode)
     :param actor_averaging: rate ``tau`` of an exponential moving average of the actor's weights, updated after
         every actor step (``theta_avg <- theta_avg + tau (theta - theta_avg)``): the averaged actor is what
         deterministic predictions (deployment, evaluation) use, while exploration and learning use the online
@@ -135,9 +136,9 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         jumps (a collision avoided or not by a few cm/s); this term follows the outcomes themselves, as the actor of a TD
         actor-critic does (Sutton and Barto 2018, section 13.5; Stream AC(lambda), Elsayed et al. 2024). Still one
         transition per update and no buffer (one parameter-sized trace per actor weight, saved with the model);
-        not in the IRRL paper; 0 disables it; default: the policy's (AVG 0, crowd 1)
+        not in the IRRL paper; 0 disables it; default: the policy's (AVG 0, crowd 5)
     :param likelihood_ratio_lambda: ``lambda`` of that trace, in ``[0, 1)``; default: the policy's (AVG 0,
-        crowd 0.8)
+        crowd 0.99: the trace lasts about an episode)
     :param action_gradient_coef: the weight ``k`` of the critic's reparameterised action gradient in the actor's
         loss, ``alpha log pi(a|s) - k Q(s, a)``: 1 is the paper's (and AVG's) actor; below 1 the actor leans on
         the likelihood-ratio term, which follows the explored actions' outcomes rather than the critic's action
@@ -145,7 +146,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         (the reward's discount) and little about the collisions it risks, so it can pull a residual toward
         overriding the base controller's caution (docs/results.md); 0 leaves the actor to the likelihood-ratio
         term (a TD(lambda) actor-critic's actor, Sutton and Barto 2018, section 13.5), and needs
-        ``likelihood_ratio_coef > 0``; not in the IRRL paper; default: the policy's (AVG 1, crowd 1)
+        ``likelihood_ratio_coef > 0``; not in the IRRL paper; default: the policy's (AVG 1, crowd 0), and 1
+        whenever ``likelihood_ratio_coef`` is 0
     :param advantage_centering: rate ``beta`` of a running mean ``m`` of the likelihood-ratio term's advantages
         (``m <- m + beta (A_t - m)`` after each use, ``m = 0`` at the start), which the term then uses centered,
         ``A_t - m``. The trace sums the advantages over an episode, so a critic whose TD errors have a nonzero
@@ -154,7 +156,7 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         episodes when it overestimates, longer ones when it underestimates, whatever the outcomes; the centered
         term follows the outcomes only (the average-reward baseline of actor-critic methods, Sutton and Barto
         2018, section 13.6). Needs ``likelihood_ratio_coef > 0``; not in the IRRL paper; 0 disables it; default:
-        the policy's (AVG 0, crowd 0)
+        the policy's (AVG 0, crowd 1e-3), and 0 whenever ``likelihood_ratio_coef`` is 0
     :param td_min_variance: lower bound of ``sigma_delta^2`` (numerical guard of
         :class:`~sb3_irrl.common.td_scaling.ScaleTDError`)
     :param flush_denormal: call ``torch.set_flush_denormal(True)`` when ``learn()`` starts (process-wide; avoids
@@ -182,7 +184,7 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         learning_rate: float | Schedule | None = None,
         actor_learning_rate: float | Schedule | None = None,
         ent_coef_learning_rate: float | Schedule | None = None,
-        gamma: float = 0.99,
+        gamma: float | None = None,
         ent_coef: str | float | None = None,
         target_entropy: str | float = "auto",
         critic_burn_in: int = 0,
@@ -211,6 +213,7 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         if not _init_setup_model:  # load(): the options a file saved before they existed lacks were off
             defaults.update(older_file_defaults())
         learning_rate = defaults["learning_rate"] if learning_rate is None else learning_rate
+        gamma = defaults["gamma"] if gamma is None else gamma
         actor_learning_rate = defaults["actor_learning_rate"] if actor_learning_rate is None else actor_learning_rate
         ent_coef = defaults["ent_coef"] if ent_coef is None else ent_coef
         noise_correlation = defaults["noise_correlation"] if noise_correlation is None else noise_correlation
@@ -222,10 +225,11 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
             likelihood_ratio_coef = defaults["likelihood_ratio_coef"]
         if likelihood_ratio_lambda is None:
             likelihood_ratio_lambda = defaults["likelihood_ratio_lambda"]
-        if action_gradient_coef is None:
-            action_gradient_coef = defaults["action_gradient_coef"]
-        if advantage_centering is None:
-            advantage_centering = defaults["advantage_centering"]
+        term_off = likelihood_ratio_coef == 0.0  # (a bad value is left to the argument check)
+        if action_gradient_coef is None:  # without the likelihood-ratio term the actor needs the critic's slope
+            action_gradient_coef = 1.0 if term_off else defaults["action_gradient_coef"]
+        if advantage_centering is None:  # it centers that term's advantages: nothing to center without it
+            advantage_centering = 0.0 if term_off else defaults["advantage_centering"]
         policy_kwargs = merge_policy_kwargs(defaults["policy_kwargs"], policy_kwargs)
         try:
             super().__init__(
