@@ -159,7 +159,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--human-policy", nargs="+", default=["sfm", "orca"], choices=["sfm", "orca"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    parser.add_argument("--steps", type=int, default=15_000, help="learn(N): environment steps per run")
+    parser.add_argument("--steps", type=int, default=30_000, help="learn(N): environment steps per run")
     parser.add_argument("--every", type=int, default=100, help="curve point every K training episodes")
     parser.add_argument("--curve-cases", type=int, default=100)
     parser.add_argument("--final-cases", type=int, default=500)

@@ -407,11 +407,11 @@ def test_gnn_policy_defaults_are_the_crowd_settings_and_mlp_keeps_avg() -> None:
     assert model.learning_rate == CROWD_DEFAULTS["learning_rate"] and model.ent_coef == "auto_0.01"
     assert model.noise_correlation == 0.995 and model.actor_averaging == 1e-4 and model.residual_penalty == 0.01
     assert model.likelihood_ratio_coef == 5.0 and model.likelihood_ratio_lambda == 0.99 and model.gamma == 0.995
-    assert model.action_gradient_coef == 0.0 and model.advantage_centering == 1e-3
+    assert model.action_gradient_coef == 1.0 and model.advantage_centering == 1e-3
     assert model.critic.residual_frame == "world"  # the wrapper's default frame
-    # without the likelihood-ratio term the actor follows the critic's action gradient, and nothing is centered
+    # without the likelihood-ratio term there is nothing to center
     off = IRRL("GNNPolicy", env, likelihood_ratio_coef=0.0, policy_kwargs={"features_extractor_kwargs": {"hidden_dim": 16}})
-    assert off.action_gradient_coef == 1.0 and off.advantage_centering == 0.0 and off.gamma == 0.995
+    assert off.advantage_centering == 0.0 and off.gamma == 0.995
     assert model.policy.actor_average is not None and model.policy.obs_normalizer is not None
     assert model.actor.log_std_bound == "tanh" and model.critic.clip_action
     # the user's nested entries are merged over the defaults, not in place of them

@@ -83,8 +83,7 @@ def test_every_config_builds_a_model_that_starts_at_the_base(algo, human_policy)
     irrl_budget = 30_000  # the budget IRRL's setting was measured at, both pedestrian models
     assert hp.n_timesteps == (irrl_budget if algo == "irrl" else 60_000)
     assert hp.policy == "GNNPolicy"
-    frame = {"residual_frame": "base"} if algo == "irrl" else {}  # IRRL's residual runs along and across the base
-    assert hp.wrapper_kwargs == {"base_policy": "sfm", "residual_scale": 0.3, **frame}
+    assert hp.wrapper_kwargs == {"base_policy": "sfm", "residual_scale": 0.3}
     assert hp.monitor_kwargs == {"info_keywords": ("is_success",)}
     assert not hp.normalize
     env = hp.make_env()
@@ -106,7 +105,7 @@ def test_every_config_builds_a_model_that_starts_at_the_base(algo, human_policy)
 
 def test_irrl_values_are_one_setting_for_both_pedestrian_models():
     """One setting and one budget, written out, for both pedestrian models: IRRL's constructor defaults with
-    GNNPolicy (so the file cannot drift from them) and the residual in the base action's frame."""
+    GNNPolicy (so the file cannot drift from them), the residual in the world's frame."""
     from stable_baselines3.common.utils import LinearSchedule
 
     from sb3_irrl.algorithms.irrl.defaults import CROWD_DEFAULTS
@@ -127,11 +126,11 @@ def test_irrl_values_are_one_setting_for_both_pedestrian_models():
         schedule = CROWD_DEFAULTS["actor_learning_rate"]
         assert isinstance(schedule, LinearSchedule) and schedule(1.0) == pytest.approx(3e-4) and schedule(0.0) == 0.0
     assert settings[0] == settings[1]
-    assert settings[0]["action_gradient_coef"] == 0.0 and settings[0]["advantage_centering"] == pytest.approx(1e-3)
+    assert settings[0]["action_gradient_coef"] == 1.0 and settings[0]["advantage_centering"] == pytest.approx(1e-3)
     env = load_hyperparams("irrl", "orca").make_env()
-    assert _residual_wrapper(env).residual_frame == "base"
+    assert _residual_wrapper(env).residual_frame == "world"
     model = load_hyperparams("irrl", "orca").make_model(env, seed=0, device="cpu")
-    assert model.critic.residual_frame == "base" and model.advantage_centering == pytest.approx(1e-3)
+    assert model.critic.residual_frame == "world" and model.advantage_centering == pytest.approx(1e-3)
     td3 = load_hyperparams("td3", "sfm").model_kwargs()
     assert isinstance(td3["action_noise"], NormalActionNoise)
     # model_kwargs() is a fresh copy: SB3 extends the policy_kwargs dict it is given

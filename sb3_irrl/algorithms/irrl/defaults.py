@@ -35,9 +35,9 @@ AVG_DEFAULTS: dict[str, Any] = {
 #: over ``learn()``'s budget, Adam's usual momentum, a soft log-std bound, online input normalization, a critic whose
 #: GATv2 readout cannot attend only to the robot, a weak L2 pull of the residual toward the base, an averaged actor
 #: for deployment, and exploration offsets that last about an episode (``noise_correlation=0.995``, ``gamma=0.995``)
-#: scored by the likelihood-ratio actor term through an episode-long trace on centered advantages, in place of the
-#: critic's action gradient (``action_gradient_coef=0``; 1 when the term is switched off); measured at
-#: ``learn(30_000)`` on both pedestrian models: docs/results.md, "Exploration as long as an episode, centered".
+#: scored by the likelihood-ratio actor term through an episode-long trace on centered advantages, next to the
+#: critic's action gradient (the paper's actor); measured at ``learn(30_000)`` on both pedestrian models:
+#: docs/results.md, "IRRL at its defaults".
 CROWD_DEFAULTS: dict[str, Any] = {
     "learning_rate": 1e-3,
     "gamma": 0.995,
@@ -49,7 +49,7 @@ CROWD_DEFAULTS: dict[str, Any] = {
     "residual_penalty_mean_rate": 0.0,
     "likelihood_ratio_coef": 5.0,
     "likelihood_ratio_lambda": 0.99,
-    "action_gradient_coef": 0.0,
+    "action_gradient_coef": 1.0,
     "advantage_centering": 1e-3,
     "policy_kwargs": {
         "log_std_init": -2.0,

@@ -146,8 +146,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         (the reward's discount) and little about the collisions it risks, so it can pull a residual toward
         overriding the base controller's caution (docs/results.md); 0 leaves the actor to the likelihood-ratio
         term (a TD(lambda) actor-critic's actor, Sutton and Barto 2018, section 13.5), and needs
-        ``likelihood_ratio_coef > 0``; not in the IRRL paper; default: the policy's (AVG 1, crowd 0), and 1
-        whenever ``likelihood_ratio_coef`` is 0
+        ``likelihood_ratio_coef > 0``; not in the IRRL paper; default: 1 with every policy (docs/results.md: 0 did
+        no better on the crowd task)
     :param advantage_centering: rate ``beta`` of a running mean ``m`` of the likelihood-ratio term's advantages
         (``m <- m + beta (A_t - m)`` after each use, ``m = 0`` at the start), which the term then uses centered,
         ``A_t - m``. The trace sums the advantages over an episode, so a critic whose TD errors have a nonzero
@@ -225,11 +225,10 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
             likelihood_ratio_coef = defaults["likelihood_ratio_coef"]
         if likelihood_ratio_lambda is None:
             likelihood_ratio_lambda = defaults["likelihood_ratio_lambda"]
-        term_off = likelihood_ratio_coef == 0.0  # (a bad value is left to the argument check)
-        if action_gradient_coef is None:  # without the likelihood-ratio term the actor needs the critic's slope
-            action_gradient_coef = 1.0 if term_off else defaults["action_gradient_coef"]
-        if advantage_centering is None:  # it centers that term's advantages: nothing to center without it
-            advantage_centering = 0.0 if term_off else defaults["advantage_centering"]
+        if action_gradient_coef is None:
+            action_gradient_coef = defaults["action_gradient_coef"]
+        if advantage_centering is None:  # it centers the term's advantages: nothing to center without the term
+            advantage_centering = 0.0 if likelihood_ratio_coef == 0.0 else defaults["advantage_centering"]
         policy_kwargs = merge_policy_kwargs(defaults["policy_kwargs"], policy_kwargs)
         try:
             super().__init__(
