@@ -6,12 +6,12 @@
 
 All normalize rewards with ``VecNormalize``; ``avg`` also its observations, ``stabilisers`` uses the policy's own
 input normalization instead, with the tanh log-std bound in [-5, 2], the averaged actor (tau 1e-4) and the
-actor rate 0.0063 decaying linearly to 0. ``episode_exploration`` is AVG's setting with the crowd task's
-exploration and actor (``GNNPolicy``'s defaults): noise correlated over about an episode (0.995, Pendulum's
+actor rate 0.0063 decaying linearly to 0. ``episode_exploration_action_gradient`` is AVG's setting with the
+exploration and actor term of ``GNNPolicy``'s defaults: noise correlated over about an episode (0.995, Pendulum's
 episodes are 200 steps), ``gamma=0.995``, the likelihood-ratio term at ``c = 5, lambda = 0.99`` on centered
-advantages (1e-3) and no critic action gradient; ``episode_exploration_action_gradient`` the same with the
-critic's action gradient kept (``action_gradient_coef=1``). Prints the mean return of the last 10 training
-episodes (30,000 steps).
+advantages (1e-3), next to the critic's action gradient (``action_gradient_coef=1``); ``episode_exploration`` the
+same without the critic's action gradient (``action_gradient_coef=0``). Prints the mean return of the last 10
+training episodes (30,000 steps).
 """
 
 import argparse
