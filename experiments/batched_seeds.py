@@ -5,7 +5,8 @@ SocialForcePolicy()), seed=s)``, all of them stepped in lockstep for ``--steps``
 exported as a standard IRRL ``.zip`` and its final deterministic policy (the averaged actor) is evaluated on the
 first ``--final-cases`` CrowdNav test cases. ``--hyperparams`` (JSON) adds IRRL constructor arguments to every
 seed (learning rates may be rl-zoo3's ``"lin_<v>"`` schedules); ``--every K`` draws each seed's learning curve
-(the first 100 test cases every K of its training episodes).
+(the first 100 test cases every K of its training episodes). ``--env-kwargs`` (JSON ``CrowdNavEnv`` arguments)
+runs the same learner on another task: square crossing, more pedestrians, randomized pedestrians.
 Writes one JSON per seed (``experiments/defaults_check.py``'s format, so ``defaults_check.py --summarize`` draws
 the table and the curves), ``summary.json`` and ``table.md`` (per-seed rows, mean and standard deviation), and the
 wall time beside the estimate for separate runs (one separate learner timed for ``--probe-steps`` steps in the
@@ -61,17 +62,23 @@ def main() -> None:
     parser.add_argument(
         "--wrapper-kwargs", default="{}", help='JSON ResidualActionWrapper arguments, e.g. {"residual_frame": "base"}'
     )
+    parser.add_argument(
+        "--env-kwargs", default="{}", help='JSON CrowdNavEnv arguments, e.g. {"scenario": "square_crossing"} (another task)'
+    )
     parser.add_argument("--out", default=os.path.join("experiments", "results", "batched"))
     args = parser.parse_args()
     hyperparams: dict[str, Any] = json.loads(args.hyperparams)
     wrapper_kwargs: dict[str, Any] = json.loads(args.wrapper_kwargs)
+    env_kwargs: dict[str, Any] = json.loads(args.env_kwargs)
     constructor_kwargs = parse_schedules(hyperparams)
     torch.set_num_threads(1)
     seeds = parse_seeds(args.seeds)
     os.makedirs(args.out, exist_ok=True)
 
     def make_env() -> Any:
-        return ResidualActionWrapper(CrowdNavEnv(human_policy=args.human_policy), SocialForcePolicy(), **wrapper_kwargs)
+        return ResidualActionWrapper(
+            CrowdNavEnv(human_policy=args.human_policy, **env_kwargs), SocialForcePolicy(), **wrapper_kwargs
+        )
 
     def make_model(seed: int) -> IRRL:
         return IRRL("GNNPolicy", make_env(), seed=seed, **constructor_kwargs)
@@ -149,6 +156,7 @@ def main() -> None:
             "minutes": train_s / 60.0,
             "hyperparams": hyperparams,
             "wrapper_kwargs": wrapper_kwargs,
+            "env_kwargs": env_kwargs,
             "curve": curves[k],
             "final": final,
         }

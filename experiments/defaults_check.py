@@ -91,12 +91,12 @@ def run_one(human_policy: str, seed: int, steps: int, every: int, curve_cases: i
     return path
 
 
-def base_metrics(human_policy: str, cases: int) -> dict[str, float]:
+def base_metrics(human_policy: str, cases: int, env_kwargs: dict[str, Any] | None = None) -> dict[str, float]:
     from sb3_irrl.controllers import SocialForcePolicy
     from sb3_irrl.envs import CrowdNavEnv
     from sb3_irrl.evaluation import evaluate_navigation
 
-    env = CrowdNavEnv(human_policy=human_policy)
+    env = CrowdNavEnv(human_policy=human_policy, **(env_kwargs or {}))
     return _metrics(evaluate_navigation(SocialForcePolicy(), env, cases))
 
 
@@ -124,9 +124,10 @@ def summarize(folder: str, label: str = "IRRL defaults") -> None:
     fig, axes = plt.subplots(1, len(peds), figsize=(6 * len(peds), 4), squeeze=False)
     for ax, ped in zip(axes[0], peds, strict=True):
         chosen = sorted((r for r in runs if _human_policy(r) == ped), key=lambda r: r["seed"])
-        base = base_metrics(ped, 500)
+        env_kwargs = chosen[0].get("env_kwargs", {})  # the task of the runs (batched_seeds.py --env-kwargs)
+        base = base_metrics(ped, 500, env_kwargs)
         curve_cases = 100
-        base_curve = base_metrics(ped, curve_cases)
+        base_curve = base_metrics(ped, curve_cases, env_kwargs)
         lines.append(
             f"| {ped} | SFM base | - | {base['success']:.3f} | {base['collision']:.3f} | {base['time']:.2f} | "
             f"{base['return']:.3f} | |"

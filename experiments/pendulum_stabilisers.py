@@ -10,8 +10,9 @@ actor rate 0.0063 decaying linearly to 0. ``episode_exploration_action_gradient`
 exploration and actor term of ``GNNPolicy``'s defaults: noise correlated over about an episode (0.995, Pendulum's
 episodes are 200 steps), ``gamma=0.995``, the likelihood-ratio term at ``c = 5, lambda = 0.99`` on centered
 advantages (1e-3), next to the critic's action gradient (``action_gradient_coef=1``); ``episode_exploration`` the
-same without the critic's action gradient (``action_gradient_coef=0``). Prints the mean return of the last 10
-training episodes (30,000 steps).
+same without the critic's action gradient (``action_gradient_coef=0``). ``--hyperparams`` (JSON) adds arguments
+over a setting's, to add one part at a time (``--setting avg --hyperparams '{"noise_correlation": 0.995}'``).
+Prints the mean return of the last 10 training episodes (30,000 steps).
 """
 
 import argparse
@@ -32,6 +33,7 @@ def main() -> None:
     parser.add_argument("--setting", choices=settings, default="avg")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=30_000)
+    parser.add_argument("--hyperparams", default="{}", help="JSON IRRL arguments over the setting's, to isolate one part")
     args = parser.parse_args()
     th.set_num_threads(1)
     stabilisers = args.setting == "stabilisers"
@@ -59,10 +61,12 @@ def main() -> None:
             "advantage_centering": 1e-3,
             "action_gradient_coef": 1.0 if args.setting.endswith("action_gradient") else 0.0,
         }
+    kwargs.update(json.loads(args.hyperparams))
     model = IRRL("MlpPolicy", env, seed=args.seed, **kwargs)
     model.learn(args.steps)
     returns = env.venv.envs[0].get_episode_rewards()  # type: ignore[attr-defined]
-    print(json.dumps({"setting": args.setting, "seed": args.seed, "last10_return": float(np.mean(returns[-10:]))}))
+    result = {"setting": args.setting, "hyperparams": json.loads(args.hyperparams), "seed": args.seed}
+    print(json.dumps({**result, "last10_return": float(np.mean(returns[-10:]))}))
 
 
 if __name__ == "__main__":
