@@ -21,7 +21,7 @@ sb3_irrl/CircleCrossingSFM-v0: &crowd
   gamma: 0.995
   ent_coef: 'auto_0.01'
   noise_correlation: 0.995            # AR(1) exploration noise: an offset lasts the whole episode
-  actor_averaging: !!float 1e-4       # deterministic predictions use the moving average of the actor's weights
+  actor_averaging: !!float 1e-3       # deterministic predictions use the moving average of the actor's weights (~1000 updates)
   residual_penalty: 0.01              # a weak L2 pull of the residual toward the base
   likelihood_ratio_coef: 5.0          # the actor follows the outcomes of its explored offsets ...
   likelihood_ratio_lambda: 0.99       # ... through an eligibility trace as long as an episode ...

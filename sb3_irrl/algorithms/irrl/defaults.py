@@ -44,7 +44,7 @@ CROWD_DEFAULTS: dict[str, Any] = {
     "actor_learning_rate": LinearSchedule(3e-4, 0.0, 1.0),
     "ent_coef": "auto_0.01",
     "noise_correlation": 0.995,
-    "actor_averaging": 1e-4,
+    "actor_averaging": 1e-3,
     "residual_penalty": 0.01,
     "residual_penalty_mean_rate": 0.0,
     "likelihood_ratio_coef": 5.0,
