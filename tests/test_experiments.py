@@ -305,6 +305,40 @@ def test_train_defaults_to_the_budget_of_the_packaged_zoo_entry(
     assert seen and {spec.episodes for spec in seen} == {episodes}
 
 
+@pytest.mark.parametrize(
+    "extra, episodes",
+    [
+        ([], {("irrl", "orca"): 600, ("irrl", "sfm"): 600, ("sac", "orca"): 1000, ("sac", "sfm"): 1000}),
+        (["--episodes", "40"], {("irrl", "orca"): 40, ("irrl", "sfm"): 40, ("sac", "orca"): 40, ("sac", "sfm"): 40}),
+        (["--config", "CONFIG"], {("irrl", "orca"): 1000, ("irrl", "sfm"): 1000, ("sac", "orca"): 1000, ("sac", "sfm"): 1000}),
+    ],
+)
+def test_benchmark_trains_irrl_for_the_budget_of_its_zoo_entries(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, extra: list[str], episodes: dict[tuple[str, str], int]
+) -> None:
+    """``benchmark`` without ``--episodes``: IRRL's packaged entries at the budget they were measured at (as ``train``),
+    the other methods at the benchmark's; ``--episodes`` or another zoo file give every run the same budget."""
+    from sb3_irrl.experiments import grid
+
+    seen: list[RunSpec] = []
+
+    def record_specs(specs: Any, **kwargs: Any) -> Any:
+        seen.extend(specs)
+        raise _SpecSeen
+
+    monkeypatch.setattr(grid, "run_grid", record_specs)
+    config_dir = tmp_path / "configs"
+    config_dir.mkdir()
+    for algo in ("irrl", "sac"):
+        (config_dir / f"{algo}.yml").write_text((Path(__file__).parents[1] / "zoo_configs" / f"{algo}.yml").read_text())
+    extra = [str(config_dir / "irrl.yml") if item == "CONFIG" else item for item in extra]
+    args = ["benchmark", "--methods", "irrl", "sac", "--human-policy", "orca", "sfm", "--out", str(tmp_path / "out")]
+    with pytest.raises(_SpecSeen):
+        main([*args, *extra])
+    assert {(spec.method, spec.human_policy): spec.episodes for spec in seen} == episodes
+    assert len(seen) == 4 * 3  # three seeds each
+
+
 def test_select_best_keeps_the_model_of_the_best_validation_point(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """``train --select-best``: best_model.zip is the model of the curve point with the best validation
     (success rate, then return), the first of equals, and the record names that point."""

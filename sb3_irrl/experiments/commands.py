@@ -8,6 +8,7 @@ Only the standard library is imported here: torch, SB3 and matplotlib are import
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 from typing import Any
@@ -314,6 +315,9 @@ def run_benchmark(args: argparse.Namespace) -> int:
         verbose=1,
         **budget_settings(args, preset),
     )
+    if not args.quick and not args.episodes and args.config is None:
+        # IRRL's packaged entries were measured at their own budget (its actor's rate decays over it), as in ``train``
+        specs = [dataclasses.replace(s, episodes=TRAIN_EPISODES.get((s.method, s.human_policy), s.episodes)) for s in specs]
     try:
         result = run_grid(
             specs,
@@ -379,7 +383,12 @@ def add_benchmark_parser(subparsers: Any) -> None:
         "(every run still writes its own files)",
     )
     parser.add_argument("--ray-address", default=None, help="an existing Ray cluster (default: start a local instance)")
-    add_budget_arguments(parser, defaults_text(BENCHMARK_DEFAULTS) + f", seeds {BENCHMARK_DEFAULTS['seeds']}")
+    per_entry = ", ".join(f"{method} with {model.upper()} pedestrians {n}" for (method, model), n in TRAIN_EPISODES.items())
+    add_budget_arguments(
+        parser,
+        f"{defaults_text(BENCHMARK_DEFAULTS)}, seeds {BENCHMARK_DEFAULTS['seeds']} ({per_entry} episodes: the budgets "
+        "of the packaged zoo entries)",
+    )
     parser.add_argument("--no-plots", action="store_true", help="tables only")
     parser.add_argument("--no-trajectories", action="store_true", help="no trajectory figures")
     parser.add_argument("--no-progress-bar", action="store_true")
