@@ -34,10 +34,10 @@ AVG_DEFAULTS: dict[str, Any] = {
 #: The residual crowd-navigation settings (GNNPolicy): a slower actor than critic whose rate decays linearly to 0
 #: over ``learn()``'s budget, Adam's usual momentum, a soft log-std bound, online input normalization, a critic whose
 #: GATv2 readout cannot attend only to the robot, a weak L2 pull of the residual toward the base, an averaged actor
-#: for deployment, and exploration offsets that last about an episode (``noise_correlation=0.995``, ``gamma=0.995``)
-#: scored by the likelihood-ratio actor term through an episode-long trace on centered advantages, next to the
-#: critic's action gradient (the paper's actor); measured at ``learn(30_000)`` on both pedestrian models:
-#: docs/results.md, "IRRL at its defaults".
+#: for deployment (over about 1,000 updates), and exploration offsets that last about an episode
+#: (``noise_correlation=0.995``, ``gamma=0.995``) scored by the likelihood-ratio actor term through an episode-long
+#: trace on centered advantages, next to the critic's action gradient (the paper's actor); measured at
+#: ``learn(30_000)`` on both pedestrian models: docs/results.md, "IRRL at its defaults".
 CROWD_DEFAULTS: dict[str, Any] = {
     "learning_rate": 1e-3,
     "gamma": 0.995,
