@@ -61,11 +61,12 @@ def main() -> None:
             "advantage_centering": 1e-3,
             "action_gradient_coef": 1.0 if args.setting.endswith("action_gradient") else 0.0,
         }
-    kwargs.update(json.loads(args.hyperparams))
+    extra = json.loads(args.hyperparams)
+    kwargs.update(extra)
     model = IRRL("MlpPolicy", env, seed=args.seed, **kwargs)
     model.learn(args.steps)
     returns = env.venv.envs[0].get_episode_rewards()  # type: ignore[attr-defined]
-    result = {"setting": args.setting, "hyperparams": json.loads(args.hyperparams), "seed": args.seed}
+    result = {"setting": args.setting, "hyperparams": extra, "seed": args.seed}
     print(json.dumps({**result, "last10_return": float(np.mean(returns[-10:]))}))
 
 

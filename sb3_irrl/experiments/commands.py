@@ -18,7 +18,6 @@ from sb3_irrl.experiments.methods import METHODS
 from sb3_irrl.experiments.options import (
     BENCHMARK_DEFAULTS,
     QUICK_PRESET,
-    TRAIN_EPISODES,
     add_budget_arguments,
     budget_settings,
     check_input_file,
@@ -29,6 +28,8 @@ from sb3_irrl.experiments.options import (
     positive_int,
     seed_list,
     train_preset,
+    zoo_entry_episodes,
+    zoo_entry_episodes_text,
 )
 
 __all__ = [
@@ -182,10 +183,7 @@ def add_train_parser(subparsers: Any) -> None:
         help="with --seeds and IRRL: learn the seeds in one BatchedIRRL (default) or one after the other",
     )
     parser.add_argument("--out", default=None, help=f"output root (default {BENCHMARK_DEFAULTS['out']})")
-    per_entry = ", ".join(f"{method} with {model.upper()} pedestrians {n}" for (method, model), n in TRAIN_EPISODES.items())
-    add_budget_arguments(
-        parser, f"{defaults_text(BENCHMARK_DEFAULTS)} ({per_entry} episodes: the budgets of the packaged zoo entries)"
-    )
+    add_budget_arguments(parser, f"{defaults_text(BENCHMARK_DEFAULTS)} ({zoo_entry_episodes_text()})")
     parser.add_argument(
         "--progress-bar",
         action=argparse.BooleanOptionalAction,
@@ -315,9 +313,12 @@ def run_benchmark(args: argparse.Namespace) -> int:
         verbose=1,
         **budget_settings(args, preset),
     )
-    if not args.quick and not args.episodes and args.config is None:
+    if not args.quick and not args.episodes:
         # IRRL's packaged entries were measured at their own budget (its actor's rate decays over it), as in ``train``
-        specs = [dataclasses.replace(s, episodes=TRAIN_EPISODES.get((s.method, s.human_policy), s.episodes)) for s in specs]
+        specs = [
+            dataclasses.replace(s, episodes=zoo_entry_episodes(s.method, s.human_policy, args.config, s.episodes))
+            for s in specs
+        ]
     try:
         result = run_grid(
             specs,
@@ -383,11 +384,8 @@ def add_benchmark_parser(subparsers: Any) -> None:
         "(every run still writes its own files)",
     )
     parser.add_argument("--ray-address", default=None, help="an existing Ray cluster (default: start a local instance)")
-    per_entry = ", ".join(f"{method} with {model.upper()} pedestrians {n}" for (method, model), n in TRAIN_EPISODES.items())
     add_budget_arguments(
-        parser,
-        f"{defaults_text(BENCHMARK_DEFAULTS)}, seeds {BENCHMARK_DEFAULTS['seeds']} ({per_entry} episodes: the budgets "
-        "of the packaged zoo entries)",
+        parser, f"{defaults_text(BENCHMARK_DEFAULTS)}, seeds {BENCHMARK_DEFAULTS['seeds']} ({zoo_entry_episodes_text()})"
     )
     parser.add_argument("--no-plots", action="store_true", help="tables only")
     parser.add_argument("--no-trajectories", action="store_true", help="no trajectory figures")

@@ -26,6 +26,8 @@ __all__ = [
     "positive_int",
     "seed_list",
     "train_preset",
+    "zoo_entry_episodes",
+    "zoo_entry_episodes_text",
 ]
 
 #: Budgets of ``sb3-irrl benchmark`` and ``train`` when not given (``train``: see :data:`TRAIN_EPISODES`).
@@ -145,9 +147,29 @@ def train_preset(method: str, human_policy: str, config: str | None) -> dict[str
     :param config: the ``--config`` file, or None for the packaged zoo files
     """
     preset = dict(BENCHMARK_DEFAULTS)
-    if config is None and (method, human_policy) in TRAIN_EPISODES:
-        preset["episodes"] = TRAIN_EPISODES[(method, human_policy)]
+    preset["episodes"] = zoo_entry_episodes(method, human_policy, config, preset["episodes"])
     return preset
+
+
+def zoo_entry_episodes(method: str, human_policy: str, config: str | None, default: int) -> int:
+    """
+    The episode budget of one run when none is given: :data:`TRAIN_EPISODES` for the packaged zoo entries measured
+    at their own budget, ``default`` otherwise (and always with ``--config``, another file's entries).
+
+    :param method: the method's name
+    :param human_policy: the pedestrian model
+    :param config: the ``--config`` file, or None for the packaged zoo files
+    :param default: the command's budget
+    """
+    if config is None:
+        return TRAIN_EPISODES.get((method, human_policy), default)
+    return default
+
+
+def zoo_entry_episodes_text() -> str:
+    """The help text naming the budgets of :data:`TRAIN_EPISODES`."""
+    per_entry = ", ".join(f"{method} with {model.upper()} pedestrians {n}" for (method, model), n in TRAIN_EPISODES.items())
+    return f"{per_entry} episodes: the budgets of the packaged zoo entries"
 
 
 def defaults_text(preset: dict[str, Any]) -> str:
