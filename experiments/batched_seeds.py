@@ -7,6 +7,10 @@ first ``--final-cases`` CrowdNav test cases. ``--hyperparams`` (JSON) adds IRRL 
 seed (learning rates may be rl-zoo3's ``"lin_<v>"`` schedules); ``--every K`` draws each seed's learning curve
 (the first 100 test cases every K of its training episodes). ``--env-kwargs`` (JSON ``CrowdNavEnv`` arguments)
 runs the same learner on another task: square crossing, more pedestrians, randomized pedestrians.
+``--residual-stats`` adds to every curve point what the residual policy looks like on a fixed set of states (the
+states of the base's own trips through the first 10 test cases): the mean log-std of the online actor, the mean
+of its deterministic residual along and across the base action (``[-1, 1]`` units; along < 0 slows the base
+down) and the same along the base for the deployed (averaged) actor, and the temperature.
 Writes one JSON per seed (``experiments/defaults_check.py``'s format, so ``defaults_check.py --summarize`` draws
 the table and the curves), ``summary.json`` and ``table.md`` (per-seed rows, mean and standard deviation), and the
 wall time beside the estimate for separate runs (one separate learner timed for ``--probe-steps`` steps in the
@@ -39,6 +43,53 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
+class ResidualStats:
+    """
+    What an IRRL crowd policy does on fixed states: the states of the base's own trips (zero residual) through the
+    first 10 test cases of ``env``.
+
+    :param env: a ResidualActionWrapper around CrowdNavEnv
+    """
+
+    def __init__(self, env: Any, cases: int = 10) -> None:
+        import numpy as np
+
+        observations = []
+        for case in range(cases):
+            obs, _ = env.reset(seed=case)
+            for _ in range(1000):
+                observations.append(obs)
+                obs, _, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+                if terminated or truncated:
+                    break
+        self.obs = {key: np.stack([o[key] for o in observations]) for key in observations[0]}
+        base = self.obs["base_action"].astype(np.float64)
+        self.along = base / np.maximum(np.linalg.norm(base, axis=1, keepdims=True), 1e-6)
+        if getattr(env, "residual_frame", "world") == "base":  # the residual's components are along and across
+            self.along = np.tile([1.0, 0.0], (len(base), 1))
+        self.across = np.stack((-self.along[:, 1], self.along[:, 0]), axis=1)
+        self.scale = np.asarray(env.action_space.high, dtype=np.float64)
+
+    def __call__(self, model: Any) -> dict[str, float]:
+        import numpy as np
+        import torch
+
+        tensors = {key: torch.as_tensor(value, dtype=torch.float32) for key, value in self.obs.items()}
+        with torch.no_grad():
+            mean, log_std = model.actor.dist_params(tensors)
+        online = np.tanh(mean.numpy().astype(np.float64))
+        deployed = np.asarray(model.predict(self.obs, deterministic=True)[0], dtype=np.float64) / self.scale
+        log_alpha = model.log_ent_coef
+        alpha = float(log_alpha.detach().exp()) if log_alpha is not None else float(model.ent_coef_tensor)
+        return {
+            "log_std": float(log_std.mean()),
+            "along": float((online * self.along).sum(1).mean()),
+            "across": float((online * self.across).sum(1).mean()),
+            "deployed_along": float((deployed * self.along).sum(1).mean()),
+            "alpha": alpha,
+        }
+
+
 def main() -> None:
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -64,6 +115,9 @@ def main() -> None:
     )
     parser.add_argument(
         "--env-kwargs", default="{}", help='JSON CrowdNavEnv arguments, e.g. {"scenario": "square_crossing"} (another task)'
+    )
+    parser.add_argument(
+        "--residual-stats", action="store_true", help="log-std and residual along / across the base at each curve point"
     )
     parser.add_argument("--out", default=os.path.join("experiments", "results", "batched"))
     args = parser.parse_args()
@@ -93,9 +147,12 @@ def main() -> None:
     eval_env = make_env()
     curves: list[list[dict[str, Any]]] = [[] for _ in seeds]
 
+    residual_stats = ResidualStats(make_env()) if args.residual_stats else None
+
     def point(k: int, episode: int) -> None:
         model = batched.learners[k]
         result = evaluate_navigation(model, eval_env, 100)
+        extra = residual_stats(model) if residual_stats is not None else {}
         curves[k].append(
             {
                 "episode": episode,
@@ -105,9 +162,11 @@ def main() -> None:
                 "timeout": result.timeout_rate,
                 "time": result.nav_time,
                 "return": result.return_,
+                **extra,
             }
         )
-        print(f"[seed {seeds[k]}] episode {episode:5d} success {result.success_rate:.2f}", flush=True)
+        stats = "".join(f" {key} {value:.3f}" for key, value in extra.items())
+        print(f"[seed {seeds[k]}] episode {episode:5d} success {result.success_rate:.2f}{stats}", flush=True)
 
     class Curve(BaseCallback):
         def __init__(self, k: int) -> None:

@@ -229,3 +229,20 @@ def test_per_learner_learning_rates_must_match_the_number_of_learners() -> None:
     stepper = FastAdamStep(th.optim.Adam([th.zeros(3, 2, requires_grad=True)], fused=True))
     with pytest.raises(ValueError, match="2 learning rates for 3 learners"):
         stepper.set_learning_rates([1e-3, 2e-3])
+
+
+def test_batched_speed_excess_penalty_matches_separate_runs(float64: None) -> None:
+    # the penalty on the part of base + residual beyond the speed limit, in the stacked update; both frames
+    def make(seed: int, frame: str = "world") -> IRRL:
+        env = ResidualActionWrapper(CrowdNavEnv(human_policy="orca"), SocialForcePolicy(), residual_frame=frame)
+        return IRRL("GNNPolicy", env, seed=seed, speed_excess_penalty=5.0)
+
+    for frame in ("world", "base"):
+        seeds, steps = [0, 1], 200
+        separate = [make(seed, frame).learn(steps) for seed in seeds]
+        batched = BatchedIRRL.from_seeds(lambda seed, frame=frame: make(seed, frame), seeds).learn(steps)  # type: ignore[misc]
+        for a, b in zip(separate, batched.learners, strict=True):
+            assert_same_learners(a, b, 1e-9)
+        without = crowd_model(0).learn(steps) if frame == "world" else None
+        if without is not None:
+            assert max_parameter_gap(separate[0], without) > 1e-6  # the penalty changes the learning

@@ -336,6 +336,77 @@ def test_unclipped_critic_action_is_the_literal_sum() -> None:
     assert float(clipped.critic.action_input(obs, scaled).norm()) == pytest.approx(1.0, abs=1e-6)
 
 
+def test_speed_excess_is_the_part_beyond_the_speed_limit_in_both_frames() -> None:
+    env = _crowd()
+    model = IRRL("GNNPolicy", env, seed=0, policy_kwargs=SMALL_GNN)
+    obs = {k: th.as_tensor(v)[None] for k, v in env.observation_space.sample().items()}
+    obs["base_action"] = th.tensor([[0.9, 0.0], [0.0, 0.5]])  # at 0.9 m/s along x; at 0.5 m/s along y
+    obs = {k: v.expand(2, *v.shape[1:]) if k != "base_action" else v for k, v in obs.items()}
+    actions = th.tensor([[1.0, 0.0], [0.0, 1.0]])  # +0.3 m/s along x (0.2 beyond v_pref = 1); +0.3 along y (inside)
+    excess = model.critic.speed_excess(obs, actions)
+    assert th.allclose(excess, th.tensor([[0.2, 0.0], [0.0, 0.0]]), atol=1e-6)
+    # in the base's frame the first component is along the base: (1, 0) is +0.3 m/s along each base action (its
+    # unit vector softened, sb3_irrl.common.residual_frame)
+    base_env = ResidualActionWrapper(
+        gym.make("sb3_irrl/CircleCrossing-v0", human_policy="sfm"),
+        base_policy="sfm",
+        residual_scale=0.3,
+        residual_frame="base",
+    )
+    along = IRRL("GNNPolicy", base_env, seed=0, policy_kwargs=SMALL_GNN).critic.speed_excess(obs, th.tensor([[1.0, 0.0]] * 2))
+    assert th.allclose(along, th.tensor([[0.2, 0.0], [0.0, 0.0]]), atol=1e-3)
+    # |u| = |(0.9, 0.6) + (0.3, -0.3)| = |(1.2, 0.3)| = 1.2369; the excess is (|u| - 1) u / |u|
+    obs["base_action"] = th.tensor([[0.9, 0.6], [0.9, 0.6]])
+    u = th.tensor([1.2, 0.3])
+    expected = (u.norm() - 1.0) * u / u.norm()
+    assert th.allclose(model.critic.speed_excess(obs, th.tensor([[1.0, -1.0]] * 2))[0], expected, atol=1e-6)
+
+
+def test_speed_excess_penalty_reads_the_executed_samples_excess_and_pulls_it_back_radially(tmp_path: Path) -> None:
+    import sb3_irrl.algorithms.irrl.step as step_module
+
+    env = _crowd()
+    calls: list[tuple[Any, ...]] = []
+    real = step_module.irrl_update
+
+    def spy(*args: Any, **kwargs: Any) -> Any:
+        calls.append(args)
+        return real(*args, **kwargs)
+
+    model = IRRL("GNNPolicy", env, seed=0, speed_excess_penalty=3.0, policy_kwargs=SMALL_GNN)
+    step_module.irrl_update = spy  # type: ignore[assignment]
+    try:
+        model.learn(200)
+    finally:
+        step_module.irrl_update = real  # type: ignore[assignment]
+    beyond = 0
+    for args in calls:
+        obs, actions, excess, kappa = args[3], args[4], args[-2], args[-1]
+        assert kappa == 3.0 and excess is not None
+        # by hand: excess = u - clip_norm(u, 1) with u = base + 0.3 a (v_pref = 1, residual scale 0.3)
+        a = actions.detach().clone().requires_grad_(True)
+        u = obs["base_action"] + 0.3 * a
+        by_hand = u - u / u.norm(dim=-1, keepdim=True).clamp_min(1.0)
+        assert th.allclose(excess.detach(), by_hand.detach(), atol=1e-6)
+        norm = float(u.detach().norm())
+        if norm > 1.0 + 1e-3:
+            beyond += 1
+            # the penalty's gradient in a: 2 kappa (|u| - 1) * 0.3 * u / |u|, back toward the speed limit
+            (grad,) = th.autograd.grad(3.0 * (by_hand * by_hand).sum(), a)
+            assert th.allclose(grad, 2.0 * 3.0 * (norm - 1.0) * 0.3 * u.detach() / norm, atol=1e-6)
+    assert beyond >= 5  # exploration around a base at full speed crosses the limit (7 of these 200 steps)
+    model.save(tmp_path / "m.zip")
+    assert IRRL.load(tmp_path / "m.zip").speed_excess_penalty == 3.0
+
+
+def test_speed_excess_penalty_needs_the_residual_framework_and_a_valid_value() -> None:
+    with pytest.raises(ValueError, match="speed_excess_penalty"):
+        IRRL("MlpPolicy", LinearTask(), speed_excess_penalty=1.0, policy_kwargs={"net_arch": [16, 16]})
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="speed_excess_penalty"):
+            IRRL("GNNPolicy", _crowd(), speed_excess_penalty=bad, policy_kwargs=SMALL_GNN)
+
+
 def test_residual_critic_input_reads_base_and_residual_side_by_side(tmp_path: Path) -> None:
     from sb3_irrl.policies.actor_critic import QCritic, penultimate_normalize
 
@@ -435,3 +506,26 @@ def test_a_model_saved_before_the_stabilisers_existed_loads_with_its_own_setting
     obs = env.reset(seed=0)[0]
     action, _ = model.predict(obs, deterministic=True)
     assert np.isfinite(action).all() and np.abs(action).max() > 0.0  # a trained residual, not the zero start
+
+
+# ------------------------------------------------------------------------------------------ actor-only optimizer
+def test_actor_optimizer_kwargs_apply_to_the_actor_only_and_are_saved(tmp_path: Path) -> None:
+    kwargs = dict(SMALL_GNN, optimizer_kwargs={"betas": (0.9, 0.999)}, actor_optimizer_kwargs={"betas": (0.99, 0.999)})
+    model = IRRL("GNNPolicy", _crowd(), seed=0, policy_kwargs=kwargs)
+    assert model.actor.optimizer.param_groups[0]["betas"] == (0.99, 0.999)
+    assert model.critic.optimizer.param_groups[0]["betas"] == (0.9, 0.999)
+    model.learn(1)
+    # after Adam's first step m = (1 - beta1) g and v = (1 - beta2) g^2, so m^2 / v = (1 - beta1)^2 / (1 - beta2):
+    # 0.1 for the actor's beta1 = 0.99, 10 for the critic's 0.9
+    for optimizer, ratio in ((model.actor.optimizer, 0.1), (model.critic.optimizer, 10.0)):
+        for state in optimizer.state.values():
+            moved = state["exp_avg_sq"] > 1e-20
+            if bool(moved.any()):
+                measured = state["exp_avg"][moved].square() / state["exp_avg_sq"][moved]
+                assert th.allclose(measured, th.full_like(measured, ratio), rtol=1e-3)
+    model.learn(60, reset_num_timesteps=False)
+    model.save(tmp_path / "m.zip")
+    loaded = IRRL.load(tmp_path / "m.zip", env=_crowd())
+    assert loaded.actor.optimizer.param_groups[0]["betas"] == (0.99, 0.999)
+    assert loaded.critic.optimizer.param_groups[0]["betas"] == (0.9, 0.999)
+    assert_same_state(learner_state(model), learner_state(loaded))

@@ -466,6 +466,28 @@ class QCritic(BaseModel):
             return obs[self.base_action_key] + residual
         return clip_norm_torch(obs[self.base_action_key] + residual, self.v_pref)
 
+    def speed_excess(self, obs: PyTorchObs, actions: th.Tensor) -> th.Tensor:
+        """
+        The part of ``base + residual`` beyond the speed limit, which the executed action drops:
+        ``(base + residual) - clip_norm(base + residual, v_pref)`` (zero inside the limit). Where it is nonzero the
+        executed action does not depend on the residual along the speed direction, so neither the critic's action
+        gradient nor an exploratory offset there says anything about it; a penalty on its square gives the residual
+        a way back (residual framework only; differentiable in ``actions``).
+
+        :param obs: (batched) observation tensor(s) with the base action
+        :param actions: ``[-1, 1]`` actions ``(..., action_dim)``
+        :return: the excess velocity in environment units, shaped as ``actions``
+        """
+        if self.base_action_key is None:
+            raise ValueError("speed_excess needs the residual framework (base_action_key)")
+        assert isinstance(obs, dict)
+        base = obs[self.base_action_key]
+        residual = actions * self.action_scale + self.action_bias
+        if self.residual_frame == "base":
+            residual = base_frame_to_world_torch(residual, base, self.v_pref)
+        total = base + residual
+        return total - clip_norm_torch(total, self.v_pref)
+
     def forward(self, obs: PyTorchObs, actions: th.Tensor) -> th.Tensor:
         """
         :param obs: (batched) observation tensor(s)

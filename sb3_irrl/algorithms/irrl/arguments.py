@@ -20,6 +20,7 @@ class LearnerArguments(NamedTuple):
     likelihood_ratio_lambda: float
     action_gradient_coef: float
     advantage_centering: float
+    speed_excess_penalty: float
 
 
 def check_learner_arguments(
@@ -34,6 +35,7 @@ def check_learner_arguments(
     likelihood_ratio_lambda: float = 0.0,
     action_gradient_coef: float = 1.0,
     advantage_centering: float = 0.0,
+    speed_excess_penalty: float = 0.0,
 ) -> LearnerArguments:
     """
     Check IRRL's learner arguments (see :class:`~sb3_irrl.algorithms.irrl.IRRL` for their meaning).
@@ -71,6 +73,8 @@ def check_learner_arguments(
         raise ValueError(
             "advantage_centering centers the likelihood-ratio term's advantages: it needs likelihood_ratio_coef > 0"
         )
+    if not (math.isfinite(speed_excess_penalty) and speed_excess_penalty >= 0.0):
+        raise ValueError(f"speed_excess_penalty must be a finite number >= 0, got {speed_excess_penalty}")
     return LearnerArguments(
         float(gamma),
         int(critic_burn_in),
@@ -83,6 +87,7 @@ def check_learner_arguments(
         float(likelihood_ratio_lambda),
         float(action_gradient_coef),
         float(advantage_centering),
+        float(speed_excess_penalty),
     )
 
 

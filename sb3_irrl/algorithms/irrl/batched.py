@@ -49,6 +49,7 @@ _SHARED_OPTIONS = (
     "likelihood_ratio_lambda",
     "action_gradient_coef",
     "advantage_centering",
+    "speed_excess_penalty",
 )
 #: the actor's attributes that may change during learning (schedules): the forward passes read the first learner's
 _SCHEDULED_ACTOR_ATTRIBUTES = ("log_std_min", "log_std_max")
@@ -252,6 +253,8 @@ class BatchedIRRL(StackedLearnersMixin):
             score_inputs,
             first.action_gradient_coef,
             first.advantage_centering,
+            first.critic.speed_excess(obs, actions) if first.speed_excess_penalty > 0.0 else None,  # no parameters in it
+            first.speed_excess_penalty,
         )
         columns = [value.tolist() for value in losses]  # type: ignore[union-attr]
         ent_coefs, sigmas = ent_coef.tolist(), sigma.tolist()

@@ -28,6 +28,7 @@ AVG_DEFAULTS: dict[str, Any] = {
     "likelihood_ratio_lambda": 0.0,
     "action_gradient_coef": 1.0,
     "advantage_centering": 0.0,
+    "speed_excess_penalty": 0.0,
     "policy_kwargs": {},
 }
 
@@ -51,6 +52,7 @@ CROWD_DEFAULTS: dict[str, Any] = {
     "likelihood_ratio_lambda": 0.99,
     "action_gradient_coef": 1.0,
     "advantage_centering": 1e-3,
+    "speed_excess_penalty": 0.0,
     "policy_kwargs": {
         "log_std_init": -2.0,
         "log_std_min": -5.0,

@@ -190,6 +190,8 @@ def irrl_update(
     score_inputs: ScoreInputs | None = None,
     action_gradient_coef: float = 1.0,
     advantage_centering: float = 0.0,
+    speed_excess: th.Tensor | None = None,
+    speed_excess_penalty: float = 0.0,
 ) -> UpdateLosses:
     """
     One IRRL update (actor, critic, temperature) on the latest transition of every learner (see :class:`~sb3_irrl.IRRL`
@@ -223,6 +225,9 @@ def irrl_update(
         loss ``alpha log pi - k Q(s, a)`` (1: the paper's)
     :param advantage_centering: rate of ``state.advantage_mean``: the likelihood-ratio term uses ``A - m`` with
         ``m`` the mean of the earlier advantages, then ``m <- m + rate (A - m)``
+    :param speed_excess: the part of ``base + residual`` beyond the speed limit for the executed sample, attached
+        to the actor's graph (``QCritic.speed_excess``), or None
+    :param speed_excess_penalty: ``kappa`` of the penalty ``kappa ||excess||^2`` added to the actor's loss
     :return: the losses, per learner
     """
     stacked = isinstance(reward, th.Tensor)
@@ -282,6 +287,13 @@ def irrl_update(
         surrogate = surrogate + residual_penalty * squared_sum
         squared_value = _learner_values(squared, True) if stacked else float(squared_sum.detach().item())
         actor_loss = actor_loss + residual_penalty * squared_value
+    if speed_excess is not None and speed_excess_penalty > 0.0:
+        excess_squared = speed_excess * speed_excess
+        surrogate = surrogate + speed_excess_penalty * excess_squared.sum()
+        if stacked:
+            actor_loss = actor_loss + speed_excess_penalty * _learner_values(excess_squared, True)
+        else:
+            actor_loss = actor_loss + speed_excess_penalty * float(excess_squared.sum().detach().item())
     actor_params = state.actor_params
     trace = state.actor_trace
     if score_inputs is not None and trace is not None:

@@ -157,6 +157,13 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         term follows the outcomes only (the average-reward baseline of actor-critic methods, Sutton and Barto
         2018, section 13.6). Needs ``likelihood_ratio_coef > 0``; not in the IRRL paper; 0 disables it; default:
         the policy's (AVG 0, crowd 1e-3), and 0 whenever ``likelihood_ratio_coef`` is 0
+    :param speed_excess_penalty: ``kappa`` of a penalty ``kappa ||e||^2`` added to the actor's loss, ``e`` the part
+        of ``base + residual`` beyond the speed limit that the executed action drops (``QCritic.speed_excess``,
+        in m/s). There the executed action no longer depends on the residual along the speed direction, so the
+        critic's action gradient is zero along it and an exploratory offset changes nothing, and a residual that
+        drifts there stays (the dead zone at the speed limit; the paper's critic reads the executed action). The
+        penalty pulls it back to the limit, where the residual again changes what the robot does. Residual
+        framework only; not in the IRRL paper; 0 disables it; default: the policy's (AVG 0, crowd 0)
     :param td_min_variance: lower bound of ``sigma_delta^2`` (numerical guard of
         :class:`~sb3_irrl.common.td_scaling.ScaleTDError`)
     :param flush_denormal: call ``torch.set_flush_denormal(True)`` when ``learn()`` starts (process-wide; avoids
@@ -197,6 +204,7 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         likelihood_ratio_lambda: float | None = None,
         action_gradient_coef: float | None = None,
         advantage_centering: float | None = None,
+        speed_excess_penalty: float | None = None,
         td_min_variance: float = 1e-8,
         flush_denormal: bool = True,
         stats_window_size: int = 100,
@@ -229,6 +237,8 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
             action_gradient_coef = defaults["action_gradient_coef"]
         if advantage_centering is None:  # it centers the term's advantages: nothing to center without the term
             advantage_centering = 0.0 if likelihood_ratio_coef == 0.0 else defaults["advantage_centering"]
+        if speed_excess_penalty is None:
+            speed_excess_penalty = defaults["speed_excess_penalty"]
         policy_kwargs = merge_policy_kwargs(defaults["policy_kwargs"], policy_kwargs)
         try:
             super().__init__(
@@ -272,6 +282,7 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
             likelihood_ratio_lambda,
             action_gradient_coef,
             advantage_centering,
+            speed_excess_penalty,
         )
         self.actor_learning_rate = actor_learning_rate
         self.ent_coef_learning_rate = ent_coef_learning_rate
@@ -287,6 +298,7 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
         self.likelihood_ratio_lambda = checked.likelihood_ratio_lambda
         self.action_gradient_coef = checked.action_gradient_coef
         self.advantage_centering = checked.advantage_centering
+        self.speed_excess_penalty = checked.speed_excess_penalty
         self.td_min_variance = td_min_variance
         self.flush_denormal = flush_denormal
         self._init_learner_state(td_min_variance)
@@ -306,6 +318,11 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
             raise ValueError("actor_averaging > 0 needs a policy built with averaged_actor=True")
         self.actor = self.policy.actor
         self.critic = self.policy.critic
+        if self.speed_excess_penalty > 0.0 and self.critic.base_action_key is None:
+            raise ValueError(
+                "speed_excess_penalty penalizes the part of base + residual beyond the speed limit: it needs the "
+                "residual framework (an observation with the base action, e.g. ResidualActionWrapper and GNNPolicy)"
+            )
         self._log_std_max_start = self.actor.log_std_max
         final = self.log_std_max_final
         if final is not None and not self.actor.log_std_min < final <= self._log_std_max_start:

@@ -26,6 +26,7 @@ _LATER_OPTIONS = (
     "likelihood_ratio_coef",
     "likelihood_ratio_lambda",
     "advantage_centering",
+    "speed_excess_penalty",
 )
 
 
@@ -72,6 +73,7 @@ class IRRLStateMixin(OffPolicyAlgorithm):
     likelihood_ratio_lambda: float
     action_gradient_coef: float
     advantage_centering: float
+    speed_excess_penalty: float
     actor_lr_schedule: Schedule
     ent_coef_lr_schedule: Schedule
     # the temperature: learned (log_ent_coef and its optimizer) or fixed (ent_coef_tensor)

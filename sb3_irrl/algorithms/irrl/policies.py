@@ -74,6 +74,9 @@ class IRRLPolicy(BasePolicy):
     :param residual_frame: the frame of the residual that the critic adds to the base action (``QCritic``):
         ``"world"`` or ``"base"``; IRRL sets it from the environment's
         :class:`~sb3_irrl.wrappers.ResidualActionWrapper`; residual framework only
+    :param actor_optimizer_kwargs: optimizer keyword arguments of the actor only, merged over ``optimizer_kwargs``
+        (e.g. ``dict(betas=(0.999, 0.999))``: a momentum that averages the actor's noisy one-sample gradients over
+        many updates, so that Adam's step follows their mean rather than each sample)
     """
 
     actor: SquashedGaussianActor
@@ -103,6 +106,7 @@ class IRRLPolicy(BasePolicy):
         averaged_actor: bool = False,
         critic_residual_input: bool = False,
         residual_frame: str = "world",
+        actor_optimizer_kwargs: dict[str, Any] | None = None,
     ):
         if not isinstance(action_space, spaces.Box):
             raise ValueError(f"IRRL needs a continuous (Box) action space, got {action_space}")
@@ -135,14 +139,17 @@ class IRRLPolicy(BasePolicy):
         self.critic_residual_input = bool(critic_residual_input)
         self.residual_frame = residual_frame
         self.averaged_actor = bool(averaged_actor)
+        self.actor_optimizer_kwargs = dict(actor_optimizer_kwargs or {})
         self.actor_average: SquashedGaussianActor | None = None
         self.obs_normalizer: InputNormalizer | None = None
         self.actor_arch = actor_arch
         self.critic_arch = critic_arch
         self._build(lr_schedule)
 
-    def _make_optimizer(self, params: list[nn.Parameter], lr: float) -> th.optim.Optimizer:
-        kwargs = dict(self.optimizer_kwargs)
+    def _make_optimizer(
+        self, params: list[nn.Parameter], lr: float, extra_kwargs: dict[str, Any] | None = None
+    ) -> th.optim.Optimizer:
+        kwargs = {**self.optimizer_kwargs, **(extra_kwargs or {})}
         if self.optimizer_class is th.optim.Adam and "fused" not in kwargs and "foreach" not in kwargs:
             kwargs["fused"] = _fused_supported(self.device)
         return self.optimizer_class(params, lr=lr, **kwargs)  # type: ignore[call-arg]
@@ -191,7 +198,7 @@ class IRRLPolicy(BasePolicy):
             average.requires_grad_(False)
             average.obs_normalizer = self.obs_normalizer
             self.actor_average = average
-        self.actor.optimizer = self._make_optimizer(list(self.actor.parameters()), lr_schedule(1))
+        self.actor.optimizer = self._make_optimizer(list(self.actor.parameters()), lr_schedule(1), self.actor_optimizer_kwargs)
         self.critic.optimizer = self._make_optimizer(list(self.critic.parameters()), lr_schedule(1))
 
     def _make_normalizer(self) -> InputNormalizer:
@@ -215,6 +222,7 @@ class IRRLPolicy(BasePolicy):
                 "critic_residual_input": self.critic_residual_input,
                 "residual_frame": self.residual_frame,
                 "averaged_actor": self.averaged_actor,
+                "actor_optimizer_kwargs": self.actor_optimizer_kwargs,
                 "net_arch": self.net_arch,
                 "activation_fn": self.activation_fn,
                 "log_std_init": self.log_std_init,

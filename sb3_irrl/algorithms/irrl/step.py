@@ -147,6 +147,8 @@ class IRRLStepMixin(IRRLStateMixin):
             score_inputs,
             self.action_gradient_coef,
             self.advantage_centering,
+            self.critic.speed_excess(obs, actions) if self.speed_excess_penalty > 0.0 else None,
+            self.speed_excess_penalty,
         )
         self._record_update(losses, ent_coef, sigma)
 
