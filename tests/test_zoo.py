@@ -116,7 +116,10 @@ def test_irrl_values_are_one_setting_for_both_pedestrian_models():
         assert hp.n_timesteps == 3e4
         kwargs = hp.model_kwargs()
         written = set(kwargs) - {"policy_kwargs"}
-        assert written == set(CROWD_DEFAULTS) - {"actor_learning_rate", "residual_penalty_mean_rate", "policy_kwargs"}
+        # the options the crowd setting leaves off are not written out
+        off = {"residual_penalty_mean_rate", "speed_excess_penalty"}
+        assert all(CROWD_DEFAULTS[key] == 0.0 for key in off)
+        assert written == set(CROWD_DEFAULTS) - {"actor_learning_rate", "policy_kwargs"} - off
         for key in written:
             assert kwargs[key] == CROWD_DEFAULTS[key], key
         assert kwargs["policy_kwargs"] == CROWD_DEFAULTS["policy_kwargs"]
