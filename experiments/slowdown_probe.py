@@ -2,6 +2,7 @@
 
     python experiments/slowdown_probe.py --human-policy orca --cases 500
     python experiments/slowdown_probe.py --human-policy sfm --k 0.02 --sideways 0.02 -0.02
+    python experiments/slowdown_probe.py --human-policy orca --n-humans 10 --k 0 0.1 0.2 0.3
 
 The residual ``-k * base / |base|`` (m/s, each component then clipped to the residual scale) slows the SFM base
 by about ``k`` without turning it. Prints success, collision, time and the paper's return (per-step gamma 0.99)
@@ -51,14 +52,16 @@ def main() -> None:
     parser.add_argument("--cases", type=int, default=500)
     parser.add_argument("--k", type=float, nargs="+", default=[0.0, 0.05, 0.1, 0.15, 0.2, 0.3])
     parser.add_argument("--sideways", type=float, nargs="*", default=[], help="sideways pushes [m/s] to try too")
+    parser.add_argument("--n-humans", type=int, default=None, help="pedestrians (default: the task's 5)")
     args = parser.parse_args()
-    print(f"{args.human_policy} pedestrians, {args.cases} test cases")
+    env_kwargs = {} if args.n_humans is None else {"n_humans": args.n_humans}
+    print(f"{args.human_policy} pedestrians, {args.cases} test cases{f', {args.n_humans} pedestrians' if env_kwargs else ''}")
     print("| residual [m/s] | success | collision | time [s] | return |")
     print("|---|:-:|:-:|:-:|:-:|")
     policies = [(f"slower by {k:.2f}", slow_down(k)) for k in args.k]
     policies += [(f"sideways {s:+.2f}", sideways(s)) for s in args.sideways]
     for name, policy in policies:
-        env = make_env(args.human_policy, wrapper_kwargs={"residual_scale": args.residual_scale})
+        env = make_env(args.human_policy, wrapper_kwargs={"residual_scale": args.residual_scale}, **env_kwargs)
         m = evaluate_navigation(policy, env, n_episodes=args.cases).as_dict()
         print(
             f"| {name} | {m['success_rate']:.3f} | {m['collision_rate']:.3f} | {m['nav_time']:.2f} | {m['return']:.3f} |",
