@@ -458,13 +458,17 @@ class QCritic(BaseModel):
         """
         if self.base_action_key is None:
             return actions
-        assert isinstance(obs, dict)
+        total = self._base_plus_residual(obs, actions)
+        return clip_norm_torch(total, self.v_pref) if self.clip_action else total
+
+    def _base_plus_residual(self, obs: PyTorchObs, actions: th.Tensor) -> th.Tensor:
+        """``base + residual`` in environment units and the world's frame, unclipped (residual framework)."""
+        assert isinstance(obs, dict) and self.base_action_key is not None
+        base = obs[self.base_action_key]
         residual = actions * self.action_scale + self.action_bias
         if self.residual_frame == "base":
-            residual = base_frame_to_world_torch(residual, obs[self.base_action_key], self.v_pref)
-        if not self.clip_action:
-            return obs[self.base_action_key] + residual
-        return clip_norm_torch(obs[self.base_action_key] + residual, self.v_pref)
+            residual = base_frame_to_world_torch(residual, base, self.v_pref)
+        return base + residual
 
     def speed_excess(self, obs: PyTorchObs, actions: th.Tensor) -> th.Tensor:
         """
@@ -480,12 +484,7 @@ class QCritic(BaseModel):
         """
         if self.base_action_key is None:
             raise ValueError("speed_excess needs the residual framework (base_action_key)")
-        assert isinstance(obs, dict)
-        base = obs[self.base_action_key]
-        residual = actions * self.action_scale + self.action_bias
-        if self.residual_frame == "base":
-            residual = base_frame_to_world_torch(residual, base, self.v_pref)
-        total = base + residual
+        total = self._base_plus_residual(obs, actions)
         return total - clip_norm_torch(total, self.v_pref)
 
     def forward(self, obs: PyTorchObs, actions: th.Tensor) -> th.Tensor:
