@@ -24,11 +24,11 @@ def main() -> None:
     args = parser.parse_args()
     fig, axes = plt.subplots(2, len(args.folders), figsize=(5 * len(args.folders), 6), squeeze=False, sharex=True)
     for column, folder in enumerate(args.folders):
-        paths = glob.glob(os.path.join(folder, "*_seed*.json"))
-        paths.sort(key=lambda path: int(path.rsplit("seed", 1)[1].split(".")[0]))
-        for index, path in enumerate(paths):
+        records = []
+        for path in glob.glob(os.path.join(folder, "*_seed*.json")):
             with open(path) as handle:
-                record = json.load(handle)
+                records.append(json.load(handle))
+        for index, record in enumerate(sorted(records, key=lambda r: r["seed"])):
             curve = [point for point in record["curve"] if "deployed_along" in point]
             if not curve:
                 continue
