@@ -64,9 +64,11 @@ def test_batched_crowd_learners_match_separate_runs_in_float64(float64: None) ->
     batched = BatchedIRRL.from_seeds(crowd_model, seeds).learn(steps)
     assert batched.n_learners == 4
     gaps = [max_parameter_gap(a, b) for a, b in zip(separate, batched.learners, strict=True)]
-    assert max(gaps) <= 1e-9, gaps
+    # The batched matmuls round differently (1e-16); the early wide exploration of 500 crowd updates grows that to
+    # a few 1e-9 in one learner of four. A wrong term would move the weights by the rates' order (1e-4) in one update.
+    assert max(gaps) <= 1e-8, gaps
     for a, b in zip(separate, batched.learners, strict=True):
-        assert_same_learners(a, b, 1e-9)
+        assert_same_learners(a, b, 1e-8)
         assert b.policy.actor.mu.weight.dtype == th.float64
     # the learners are different: their own seeds, environments and episodes
     assert max_parameter_gap(batched.learners[0], batched.learners[1]) > 1e-3

@@ -474,8 +474,8 @@ def test_gnn_policy_defaults_are_the_crowd_settings_and_mlp_keeps_avg() -> None:
     assert env.action_space.high.tolist() == pytest.approx([0.3, 0.3])  # the wrapper's default residual
     model = IRRL("GNNPolicy", env, policy_kwargs={"features_extractor_kwargs": {"hidden_dim": 16}})
     assert isinstance(model.actor_learning_rate, LinearSchedule)
-    assert model.actor_lr_schedule(1.0) == pytest.approx(3e-4) and model.actor_lr_schedule(0.0) == 0.0
-    assert model.learning_rate == CROWD_DEFAULTS["learning_rate"] and model.ent_coef == "auto_0.01"
+    assert model.actor_lr_schedule(1.0) == pytest.approx(2e-4) and model.actor_lr_schedule(0.0) == 0.0
+    assert model.learning_rate == CROWD_DEFAULTS["learning_rate"] and model.ent_coef == "auto_0.03"
     assert model.noise_correlation == 0.995 and model.actor_averaging == 1e-3 and model.residual_penalty == 0.01
     assert model.likelihood_ratio_coef == 5.0 and model.likelihood_ratio_lambda == 0.99 and model.gamma == 0.995
     assert model.action_gradient_coef == 1.0 and model.advantage_centering == 1e-3

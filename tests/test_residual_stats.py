@@ -46,4 +46,5 @@ def test_residual_stats_match_a_by_hand_projection(frame: str) -> None:
     assert stats["across"] == pytest.approx(across, abs=1e-5)
     # the averaged actor has not moved from its start (a copy of the initial actor), not the edited weights
     assert abs(stats["deployed_along"] - stats["along"]) > 0.1
-    assert stats["log_std"] == pytest.approx(-2.0, abs=0.3) and stats["alpha"] == pytest.approx(0.01)
+    # the untrained log-std and temperature (log_std_init, ent_coef="auto_0.03")
+    assert stats["log_std"] == pytest.approx(-2.0, abs=0.3) and stats["alpha"] == pytest.approx(0.03)

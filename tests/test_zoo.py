@@ -127,7 +127,7 @@ def test_irrl_values_are_one_setting_for_both_pedestrian_models():
         # the actor's decaying rate is left to IRRL's default (rl-zoo3 cannot express it for this key)
         assert "actor_learning_rate" not in kwargs
         schedule = CROWD_DEFAULTS["actor_learning_rate"]
-        assert isinstance(schedule, LinearSchedule) and schedule(1.0) == pytest.approx(3e-4) and schedule(0.0) == 0.0
+        assert isinstance(schedule, LinearSchedule) and schedule(1.0) == pytest.approx(2e-4) and schedule(0.0) == 0.0
     assert settings[0] == settings[1]
     assert settings[0]["action_gradient_coef"] == 1.0 and settings[0]["advantage_centering"] == pytest.approx(1e-3)
     env = load_hyperparams("irrl", "orca").make_env()

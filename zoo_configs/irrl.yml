@@ -5,7 +5,7 @@
 # (30,000 steps, about 600 episodes): IRRL's constructor defaults with GNNPolicy (CROWD_DEFAULTS), written out,
 # measured with the final models of 10 seeds (ORCA) and 5 (SFM) on all 500 test cases (docs/results.md, "IRRL at
 # its defaults"): exploration offsets that last an episode, scored by the likelihood-ratio actor term on centered
-# advantages. The actor's rate is left to the defaults: it decays linearly from 3e-4 to 0 over the budget
+# advantages. The actor's rate is left to the defaults: it decays linearly from 2e-4 to 0 over the budget
 # (rl-zoo3 turns only learning_rate's "lin_<v>" strings into schedules; sb3-irrl's runner decays by training
 # episodes, and sb3-irrl train gives these entries the episode budgets of TRAIN_EPISODES unless --episodes says
 # otherwise).
@@ -19,7 +19,7 @@ sb3_irrl/CircleCrossingSFM-v0: &crowd
   monitor_kwargs: "dict(info_keywords=('is_success',))"   # monitor.csv gets the success column (plot_train -y success)
   learning_rate: !!float 1e-3         # critic
   gamma: 0.995
-  ent_coef: 'auto_0.01'
+  ent_coef: 'auto_0.03'             # a warm start of the temperature: wide exploration for the first ~100 episodes
   noise_correlation: 0.995            # AR(1) exploration noise: an offset lasts the whole episode
   actor_averaging: !!float 1e-3       # deterministic predictions use the moving average of the actor's weights (~1000 updates)
   residual_penalty: 0.01              # a weak L2 pull of the residual toward the base

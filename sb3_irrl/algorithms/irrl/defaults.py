@@ -37,13 +37,15 @@ AVG_DEFAULTS: dict[str, Any] = {
 #: GATv2 readout cannot attend only to the robot, a weak L2 pull of the residual toward the base, an averaged actor
 #: for deployment (over about 1,000 updates), and exploration offsets that last about an episode
 #: (``noise_correlation=0.995``, ``gamma=0.995``) scored by the likelihood-ratio actor term through an episode-long
-#: trace on centered advantages, next to the critic's action gradient (the paper's actor); measured at
+#: trace on centered advantages, next to the critic's action gradient (the paper's actor). The temperature starts
+#: at 0.03 so that the exploration widens in the first ~100 episodes, while the slower actor (2e-4) keeps the wide
+#: offsets from pushing it out of the slow-down it finds there; measured at
 #: ``learn(30_000)`` on both pedestrian models: docs/results.md, "IRRL at its defaults".
 CROWD_DEFAULTS: dict[str, Any] = {
     "learning_rate": 1e-3,
     "gamma": 0.995,
-    "actor_learning_rate": LinearSchedule(3e-4, 0.0, 1.0),
-    "ent_coef": "auto_0.01",
+    "actor_learning_rate": LinearSchedule(2e-4, 0.0, 1.0),
+    "ent_coef": "auto_0.03",
     "noise_correlation": 0.995,
     "actor_averaging": 1e-3,
     "residual_penalty": 0.01,

@@ -88,14 +88,14 @@ class IRRL(RefuseOtherAlgorithmsMixin, IRRLStepMixin):
 
     :param learning_rate: critic learning rate, a float or a schedule of the progress remaining (from 1 to 0);
         default: the policy's (AVG 0.0087, crowd 1e-3)
-    :param actor_learning_rate: actor learning rate; default: the policy's (AVG 0.0063, crowd 3e-4
+    :param actor_learning_rate: actor learning rate; default: the policy's (AVG 0.0063, crowd 2e-4
         decaying linearly to 0 over the ``learn()`` budget)
     :param ent_coef_learning_rate: temperature learning rate; ``None`` uses ``actor_learning_rate``
     :param gamma: discount factor; default: the policy's (AVG 0.99, crowd 0.995: about 200 steps, longer than an
         episode, so a slow-down that avoids a collision seconds later is worth its cost)
     :param ent_coef: entropy temperature ``alpha``: ``"auto"`` (learned, initial value 1), ``"auto_<x>"``
         (learned, initial value ``x``) or a float (fixed); default: the policy's (AVG ``"auto_0.1"``, crowd
-        ``"auto_0.01"``)
+        ``"auto_0.03"``)
     :param target_entropy: target entropy when learning ``alpha``; ``"auto"`` is ``-dim(A)``
     :param critic_burn_in: number of first updates that train only the critic (actor and temperature frozen,
         so the residual stays at its zero start while ``Q`` learns the base's values): the burn-in of residual
