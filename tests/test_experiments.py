@@ -135,8 +135,8 @@ def test_learning_rate_schedules_follow_the_episode_budget(tmp_path: Path) -> No
     model = IRRL.load(os.path.join(spec.run_dir, "model.zip"), device="cpu")
     # the last update happened during episode 4: 3 of 4 episodes done -> progress remaining 0.25
     assert model.critic.optimizer.param_groups[0]["lr"] == pytest.approx(0.25e-3, rel=1e-9)
-    # IRRL's default actor rate (3e-4 decaying linearly to 0, a schedule object) follows the same budget
-    assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(0.25 * 3e-4, rel=1e-9)
+    # IRRL's default actor rate (2e-4 decaying linearly to 0, a schedule object) follows the same budget
+    assert model.actor.optimizer.param_groups[0]["lr"] == pytest.approx(0.25 * 2e-4, rel=1e-9)
     assert record["config"]["algo_kwargs"]["learning_rate"].startswith("LinearSchedule")
 
 
