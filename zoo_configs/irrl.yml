@@ -3,7 +3,7 @@
 # The env id sets the pedestrian model (human_policy sfm / orca, robot_visible true); the robot learns a residual
 # on the SFM base controller, bounded by residual_scale. One setting and one budget for both pedestrian models
 # (30,000 steps, about 600 episodes): IRRL's constructor defaults with GNNPolicy (CROWD_DEFAULTS), written out,
-# measured with the final models of 10 seeds (ORCA) and 5 (SFM) on all 500 test cases (docs/results.md, "IRRL at
+# measured with the final models of 20 seeds (ORCA) and 5 (SFM) on all 500 test cases (docs/results.md, "IRRL at
 # its defaults"): exploration offsets that last an episode, scored by the likelihood-ratio actor term on centered
 # advantages. The actor's rate is left to the defaults: it decays linearly from 2e-4 to 0 over the budget
 # (rl-zoo3 turns only learning_rate's "lin_<v>" strings into schedules; sb3-irrl's runner decays by training
